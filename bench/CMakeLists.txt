@@ -1,0 +1,6 @@
+# Google Benchmark programs, one per folder that has sources.
+foreach(_dir engine kernels drivers stages)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/CMakeLists.txt)
+    add_subdirectory(${_dir})
+  endif()
+endforeach()

@@ -1,0 +1,19 @@
+# Pure numeric kernels: Eigen (and optionally oneTBB) only. They know nothing of graphs.
+alight_library(alight_kernels ${CMAKE_CURRENT_SOURCE_DIR})
+if(ALIGHT_WITH_TBB)
+  if(TARGET alight_kernels)
+    get_target_property(_type alight_kernels TYPE)
+    if(_type STREQUAL "STATIC_LIBRARY")
+      target_link_libraries(alight_kernels PUBLIC TBB::tbb)
+      target_compile_definitions(alight_kernels PUBLIC ALIGHT_HAVE_TBB=1)
+    endif()
+  endif()
+endif()
+
+# Point-cloud files (PCD with LZF, PLY). Separate so that the kernels stay Eigen-only.
+find_library(LZF_LIBRARY lzf REQUIRED)
+alight_library(alight_cloud_io ${CMAKE_CURRENT_SOURCE_DIR}/io alight_kernels)
+get_target_property(_io_type alight_cloud_io TYPE)
+if(_io_type STREQUAL "STATIC_LIBRARY")
+  target_link_libraries(alight_cloud_io PRIVATE ${LZF_LIBRARY})
+endif()
