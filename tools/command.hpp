@@ -7,11 +7,12 @@
 
 namespace alight::tools {
 
-// argv[0] is the subcommand's name (e.g. "cloud"); the rest are its arguments.
+// argv[0] is the last word of the command's name (e.g. "map" for "eval map"); the rest are
+// its arguments.
 using CommandMain = int (*)(int argc, char** argv);
 
 struct Command {
-  std::string_view name;
+  std::string_view name;     // one or more words: "run", "eval map"
   std::string_view summary;  // one line for `alight --help`
   CommandMain main;
 };
