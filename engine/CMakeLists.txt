@@ -4,5 +4,5 @@ alight_library(alight_engine ${CMAKE_CURRENT_SOURCE_DIR} yaml-cpp Threads::Threa
 
 # Counts heap allocations by replacing the global operator new. Linked into the alight
 # binary and the tests, so a run can prove that process() does not allocate.
-add_library(alight_alloc_counter STATIC alloc_counter/alloc_counter.cpp)
+add_library(alight_alloc_counter OBJECT alloc_counter/alloc_counter.cpp)
 target_link_libraries(alight_alloc_counter PUBLIC alight_headers)

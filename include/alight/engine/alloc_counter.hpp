@@ -1,0 +1,30 @@
+// Heap-allocation accounting, so a run can prove that process() does not allocate.
+//
+// The counter itself lives in the object library alight_alloc_counter, which replaces the
+// global operator new/delete. The engine sees it through weak symbols: a program that does
+// not link it still runs, and reports allocation counts as unavailable.
+#pragma once
+
+#include <cstdint>
+
+extern "C" {
+// Total operator-new calls in the process so far.
+std::uint64_t alight_alloc_total() __attribute__((weak));
+// Calls made while the calling thread was inside a stage's process().
+std::uint64_t alight_alloc_in_process() __attribute__((weak));
+// Marks the calling thread as inside (true) or outside (false) a process() call.
+void alight_alloc_mark_process(bool inside) __attribute__((weak));
+}
+
+namespace alight::engine {
+
+inline bool alloc_counter_available() { return alight_alloc_total != nullptr; }
+inline std::uint64_t alloc_total() { return alloc_counter_available() ? alight_alloc_total() : 0; }
+inline std::uint64_t alloc_in_process() {
+  return alloc_counter_available() ? alight_alloc_in_process() : 0;
+}
+inline void alloc_mark_process(bool inside) {
+  if (alight_alloc_mark_process) alight_alloc_mark_process(inside);
+}
+
+}  // namespace alight::engine
