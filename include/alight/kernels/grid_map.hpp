@@ -1,0 +1,219 @@
+// GridMap: the 2D safe-landing map, a growing grid of log-odds "this cell is safe".
+//
+// Datasheet
+//   Inputs   per frame: safe points (x, y[, z]) and unsafe points (x, y) in the world frame W.
+//   Outputs  a GridDelta per frame: the box of cells whose log-odds changed, their count and
+//            the per-tile boxes (what the assessor recomputes).
+//   Cells    cell_size_m (default 0.1 m) squares in world XY; cell (i, j) covers
+//            [i·s, (i+1)·s) × [j·s, (j+1)·s). Cells are grouped into 64 × 64 tiles that are
+//            allocated on first touch from a pool sized at configure().
+//   Cell     int16 quantised log-odds (kLogOddsScale units per nat; kUnknownLogOdds = never
+//            observed) and int16 height in centimetres (kUnknownHeight = no height yet):
+//            4 bytes per cell, 16 KiB per tile. 10^8 cells = 24 415 tiles = 400 MB.
+//   Update   OctoMap rules with "hit" = safe evidence: p_hit 0.7, p_miss 0.4, clamped to
+//            [0.1192, 0.971]. Each cell gets at most one update per frame: if a frame has
+//            both safe and unsafe points in one cell, UNSAFE WINS (one miss, no hit) — a
+//            landing map should be pessimistic. A never-observed cell starts at log-odds 0
+//            (p = 0.5) when first updated; until then it is unknown, which is never safe.
+//            Height: the mean z of the frame's safe points in the cell, blended into the cell
+//            height with weight height_blend (the first sample sets it).
+//   Safe     a cell is safe iff known and q ≥ safe_threshold_q(), where safe_threshold_q()
+//            is the smallest quantised log-odds q with sigmoid(q / kLogOddsScale) ≥
+//            p_safe_threshold (0.95), evaluated in double. The comparison on the hot path is
+//            an integer compare, so the threshold is exact and reproducible.
+//   Full     when the tile pool is exhausted, points that would need a new tile are REFUSED
+//            (not applied) and counted in points_refused(); existing tiles keep working. We
+//            refuse rather than evict because the assessor's per-tile summaries and a landing
+//            site must never silently vanish under the vehicle.
+//   Memory   max_tiles · 16 KiB (cells, reserved, touched only as tiles are used) + hash
+//            table 2^⌈log2(2·max_tiles)⌉ · 4 B + max_points_per_frame · 16 B scratch.
+//   Threads  not thread-safe; one writer. Readers must not run concurrently with update().
+//   Hot path update() does not allocate, lock or throw.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+
+#include "alight/status.hpp"
+
+namespace alight::kernels {
+
+struct CellIndex {
+  std::int32_t x = 0;
+  std::int32_t y = 0;
+  friend bool operator==(const CellIndex&, const CellIndex&) = default;
+};
+
+// An inclusive box of cells; empty when min > max.
+struct CellBox {
+  std::int32_t min_x = std::numeric_limits<std::int32_t>::max();
+  std::int32_t min_y = std::numeric_limits<std::int32_t>::max();
+  std::int32_t max_x = std::numeric_limits<std::int32_t>::min();
+  std::int32_t max_y = std::numeric_limits<std::int32_t>::min();
+
+  bool empty() const { return min_x > max_x || min_y > max_y; }
+  void extend(std::int32_t x, std::int32_t y) {
+    if (x < min_x) min_x = x;
+    if (x > max_x) max_x = x;
+    if (y < min_y) min_y = y;
+    if (y > max_y) max_y = y;
+  }
+  void extend(const CellBox& b) {
+    if (b.empty()) return;
+    extend(b.min_x, b.min_y);
+    extend(b.max_x, b.max_y);
+  }
+  std::int64_t width() const { return empty() ? 0 : std::int64_t{max_x} - min_x + 1; }
+  std::int64_t height() const { return empty() ? 0 : std::int64_t{max_y} - min_y + 1; }
+  bool contains(std::int32_t x, std::int32_t y) const {
+    return x >= min_x && x <= max_x && y >= min_y && y <= max_y;
+  }
+  friend bool operator==(const CellBox&, const CellBox&) = default;
+};
+
+// What one frame changed. Fixed capacity: no allocation.
+struct GridDelta {
+  static constexpr int kMaxTiles = 64;
+  struct TileChange {
+    std::int32_t slot = -1;
+    CellBox box;  // changed cells of this tile, in global cell coordinates
+  };
+
+  std::uint64_t frame = 0;         // the grid's frame counter after the update
+  CellBox box;                     // all changed cells; empty when nothing changed
+  std::int32_t changed_cells = 0;  // cells whose log-odds changed
+  std::int32_t num_tiles = 0;
+  bool tiles_overflow = false;  // more than kMaxTiles tiles changed: use `box` only
+  TileChange tiles[kMaxTiles];
+
+  void clear() {
+    box = CellBox{};
+    changed_cells = 0;
+    num_tiles = 0;
+    tiles_overflow = false;
+  }
+  // Records one changed cell of tile `slot`. Calls for one slot must be contiguous.
+  void add(std::int32_t slot, std::int32_t x, std::int32_t y);
+};
+
+class GridMap {
+ public:
+  static constexpr int kTileShift = 6;
+  static constexpr int kTileSide = 1 << kTileShift;  // 64 cells
+  static constexpr int kTileCells = kTileSide * kTileSide;
+  static constexpr float kLogOddsScale = 4096.0f;  // quantisation units per nat
+  static constexpr std::int16_t kUnknownLogOdds = std::numeric_limits<std::int16_t>::min();
+  static constexpr std::int16_t kUnknownHeight = std::numeric_limits<std::int16_t>::min();
+
+  struct Config {
+    double cell_size_m = 0.1;
+    std::int32_t max_tiles = 4096;  // 4096 tiles = 1.7·10^7 cells ≈ 0.17 km² at 0.1 m
+    std::int32_t max_points_per_frame = 1 << 18;
+    double p_hit = 0.7;   // probability after one safe observation
+    double p_miss = 0.4;  // probability after one unsafe observation
+    double p_clamp_min = 0.1192;
+    double p_clamp_max = 0.971;
+    double p_safe_threshold = 0.95;
+    double height_blend = 0.25;  // weight of a new frame's mean height
+  };
+
+  GridMap() = default;
+  GridMap(const GridMap&) = delete;
+  GridMap& operator=(const GridMap&) = delete;
+
+  // Validates the config and allocates every pool. Clears the map.
+  Status configure(const Config& config);
+  const Config& config() const { return config_; }
+  bool configured() const { return table_ != nullptr; }
+
+  // One frame of evidence. xy_safe holds n interleaved (x, y) pairs in metres, z_safe (may be
+  // null) their n heights; xy_unsafe holds m pairs. Non-finite points and points beyond ±2^29
+  // cells are dropped (points_dropped()). Fills *delta (required). Fails with
+  // kResourceExhausted, applying nothing, when n + m > max_points_per_frame.
+  Status update(const float* xy_safe, std::int32_t n, const float* xy_unsafe, std::int32_t m,
+                GridDelta* delta, const float* z_safe = nullptr);
+
+  // Direct write of one cell (map loading, tests, simulators). q may be kUnknownLogOdds.
+  // Records the change in *delta when given. kResourceExhausted when the pool is full.
+  Status set_cell(std::int32_t x, std::int32_t y, std::int16_t q, std::int16_t height_cm,
+                  GridDelta* delta = nullptr);
+
+  // ---- cell geometry ----
+  CellIndex cell_of(double x_m, double y_m) const;
+  double cell_center_x(std::int32_t x) const { return (x + 0.5) * config_.cell_size_m; }
+  double cell_center_y(std::int32_t y) const { return (y + 0.5) * config_.cell_size_m; }
+  static std::int32_t tile_of(std::int32_t c) { return c >> kTileShift; }  // floors negatives
+  static int local_of(std::int32_t c) { return c & (kTileSide - 1); }
+
+  // ---- cell queries ----
+  std::int16_t logodds_q(std::int32_t x, std::int32_t y) const;  // kUnknownLogOdds if unknown
+  bool is_known(std::int32_t x, std::int32_t y) const { return logodds_q(x, y) != kUnknownLogOdds; }
+  bool is_safe(std::int32_t x, std::int32_t y) const { return is_safe_q(logodds_q(x, y)); }
+  bool is_safe_q(std::int16_t q) const { return q != kUnknownLogOdds && q >= safe_threshold_q_; }
+  // p(safe) of a known cell; NaN for an unknown one.
+  double probability_safe(std::int32_t x, std::int32_t y) const;
+  // Height in metres; NaN when the cell has none.
+  double height_m(std::int32_t x, std::int32_t y) const;
+
+  // ---- quantisation ----
+  static double q_to_logodds(std::int16_t q) { return q / double{kLogOddsScale}; }
+  static double q_to_probability(std::int16_t q);
+  static std::int16_t probability_to_q(double p);  // rounded, clamped to the int16 range
+  std::int16_t safe_threshold_q() const { return safe_threshold_q_; }
+  std::int16_t hit_q() const { return hit_q_; }
+  std::int16_t miss_q() const { return miss_q_; }
+  std::int16_t clamp_min_q() const { return clamp_min_q_; }
+  std::int16_t clamp_max_q() const { return clamp_max_q_; }
+
+  // ---- tiles ----
+  std::int32_t num_tiles() const { return num_tiles_; }  // slots 0..num_tiles()-1 are in use
+  std::int32_t find_tile(std::int32_t tx, std::int32_t ty) const;  // slot or -1
+  std::int32_t tile_x(std::int32_t slot) const { return tiles_[slot].tx; }
+  std::int32_t tile_y(std::int32_t slot) const { return tiles_[slot].ty; }
+  std::uint64_t tile_last_seen_frame(std::int32_t slot) const { return tiles_[slot].last_seen; }
+  const std::int16_t* tile_logodds(std::int32_t slot) const {
+    return logodds_.get() + std::int64_t{slot} * kTileCells;
+  }
+  const std::int16_t* tile_height(std::int32_t slot) const {
+    return height_.get() + std::int64_t{slot} * kTileCells;
+  }
+  CellBox tiles_box() const { return tiles_box_; }  // cells covered by allocated tiles
+
+  // ---- counters ----
+  std::uint64_t frame() const { return frame_; }
+  std::uint64_t points_dropped() const { return points_dropped_; }
+  std::uint64_t points_refused() const { return points_refused_; }
+
+ private:
+  struct Tile {
+    std::int32_t tx = 0, ty = 0;
+    std::uint64_t last_seen = 0;
+  };
+  struct Sample {
+    std::uint64_t key;  // slot << 13 | cell << 1 | unsafe
+    float z;            // NaN when none
+    bool operator<(const Sample& o) const { return key < o.key; }
+  };
+
+  std::int32_t find_or_add_tile(std::int32_t tx, std::int32_t ty);
+  std::uint32_t hash_index(std::int32_t tx, std::int32_t ty) const;
+  bool point_to_cell(float x, float y, std::int32_t* cx, std::int32_t* cy) const;
+
+  Config config_;
+  std::int16_t safe_threshold_q_ = 0, hit_q_ = 0, miss_q_ = 0;
+  std::int16_t clamp_min_q_ = 0, clamp_max_q_ = 0;
+  std::unique_ptr<std::int16_t[]> logodds_;
+  std::unique_ptr<std::int16_t[]> height_;
+  std::unique_ptr<Tile[]> tiles_;
+  std::unique_ptr<std::int32_t[]> table_;  // open addressing, linear probing; -1 = empty
+  std::uint32_t table_mask_ = 0;
+  std::unique_ptr<Sample[]> scratch_;
+  std::int32_t num_tiles_ = 0;
+  CellBox tiles_box_;
+  std::uint64_t frame_ = 0;
+  std::uint64_t points_dropped_ = 0;
+  std::uint64_t points_refused_ = 0;
+};
+
+}  // namespace alight::kernels
