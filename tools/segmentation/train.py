@@ -1,0 +1,172 @@
+#!/usr/bin/python3
+"""Trains BiSeNetV2 on datasets rendered by `alight sim` (see dataset.py for the layout).
+
+  /usr/bin/python3 tools/segmentation/train.py --train DIR [DIR...] --val DIR \
+      --out build-vision/seg/ckpt.pt --minutes 30
+
+Recipe (paper, Table I): SGD lr 0.05, momentum 0.9, weight decay 5e-4, polynomial decay with
+power 0.9 down to 1e-4, iteration based; augmentation by random resize (0.75-1.5), random
+crop, flip and photometric distortion; cross entropy on the main head plus the four booster
+heads (weight 1 each), unknown pixels (255) ignored. With --minutes the iteration count is
+re-fitted after a warm-up so the run ends on time and the poly schedule still reaches its end.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+import dataset as ds
+from bisenetv2 import BiSeNetV2, MEAN_BGR, SCALE
+
+CLASS_NAMES = ["water", "people_animals", "sky", "trees", "man_made_obstacles",
+               "nature_obstacles", "safe_landing_site", "light", "vehicles", "background",
+               "buildings"]
+
+
+def poly_lr(it, total, base, minimum, power=0.9):
+    return (base - minimum) * (1 - min(it, total) / total) ** power + minimum
+
+
+def fmt_time(s):
+    s = int(max(0, s))
+    return f"{s // 60:02d}:{s % 60:02d}"
+
+
+@torch.no_grad()
+def evaluate(model, images, labels, num_classes, batch=8):
+    """Argmax at the network's input size, as the C++ runner does."""
+    model.eval()
+    conf = np.zeros((num_classes, num_classes), np.int64)
+    for i in range(0, len(images), batch):
+        x = torch.from_numpy(ds.normalise(images[i:i + batch], MEAN_BGR, SCALE))
+        pred = model(x).argmax(1).numpy().astype(np.uint8)
+        conf += ds.confusion(pred, labels[i:i + batch], num_classes)
+    return ds.scores(conf)
+
+
+def print_scores(s, names, file=sys.stdout):
+    print(f"{'class':<22}{'IoU %':>8}{'Acc %':>8}", file=file)
+    for n, iou, acc in zip(names, s["iou"], s["acc"]):
+        if not math.isnan(iou):
+            print(f"{n:<22}{100 * iou:8.2f}{100 * acc:8.2f}", file=file)
+    print(f"{'mean':<22}{100 * s['miou']:8.2f}{100 * s['macc']:8.2f}   "
+          f"(pixel accuracy {100 * s['aacc']:.2f})", file=file)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--train", nargs="+", required=True, help="dataset directories")
+    p.add_argument("--val", nargs="*", default=[], help="held-out dataset directories")
+    p.add_argument("--out", required=True, help="checkpoint path (.pt)")
+    p.add_argument("--width", type=float, default=0.5, help="channel width multiplier")
+    p.add_argument("--input", default="256x192", help="network input WxH (multiples of 32)")
+    p.add_argument("--crop", default="160x128", help="training crop WxH (multiples of 32)")
+    p.add_argument("--batch", type=int, default=8)
+    p.add_argument("--iters", type=int, default=2000)
+    p.add_argument("--minutes", type=float, default=None, help="fit --iters to this budget")
+    p.add_argument("--lr", type=float, default=0.05)
+    p.add_argument("--lr-min", type=float, default=1e-4)
+    p.add_argument("--momentum", type=float, default=0.9)
+    p.add_argument("--weight-decay", type=float, default=5e-4)
+    p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-frames", type=int, default=None, help="per dataset directory")
+    a = p.parse_args()
+
+    torch.set_num_threads(a.threads)
+    torch.manual_seed(a.seed)
+    in_w, in_h = (int(v) for v in a.input.split("x"))
+    crop_w, crop_h = (int(v) for v in a.crop.split("x"))
+    if in_w % 32 or in_h % 32 or crop_w % 32 or crop_h % 32:
+        sys.exit("train: --input and --crop must be multiples of 32")
+    t_load = time.time()
+    images, labels = ds.load(a.train, (in_h, in_w), a.max_frames)
+    val_images, val_labels = (ds.load(a.val, (in_h, in_w)) if a.val else (None, None))
+    num_classes = len(CLASS_NAMES)
+    if labels[labels != ds.IGNORE].max(initial=0) >= num_classes:
+        sys.exit(f"train: label values above {num_classes - 1} (besides 255) in the training set")
+    print(f"train: {len(images)} training frames from {len(a.train)} dirs, "
+          f"{0 if val_images is None else len(val_images)} held-out; loaded in "
+          f"{time.time() - t_load:.1f} s; input {in_w}x{in_h}, crop {crop_w}x{crop_h}, "
+          f"width {a.width}, {a.threads} thread(s)", flush=True)
+
+    model = BiSeNetV2(num_classes, a.width, boosters=True)
+    params = sum(p.numel() for p in model.parameters())
+    opt = torch.optim.SGD(model.parameters(), lr=a.lr, momentum=a.momentum,
+                          weight_decay=a.weight_decay)
+    aug = ds.Augment((crop_h, crop_w), seed=a.seed)
+    rng = np.random.default_rng(a.seed + 1)
+    total = a.iters
+    per_epoch = max(1, len(images) // a.batch)
+    t0 = time.time()
+    history = []
+    ema = None
+    tty = sys.stderr.isatty()
+    it = 0
+    while it < total:
+        model.train()
+        idx = rng.integers(0, len(images), a.batch)
+        batch = [aug(images[i], labels[i]) for i in idx]
+        x = torch.from_numpy(ds.normalise(np.stack([b[0] for b in batch]), MEAN_BGR, SCALE))
+        y = torch.from_numpy(np.stack([b[1] for b in batch]).astype(np.int64))
+        lr = poly_lr(it, total, a.lr, a.lr_min)
+        for g in opt.param_groups:
+            g["lr"] = lr
+        out, aux = model(x)
+        loss = F.cross_entropy(out, y, ignore_index=ds.IGNORE)
+        for o in aux:
+            loss = loss + F.cross_entropy(o, y, ignore_index=ds.IGNORE)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        it += 1
+        lv = float(loss)
+        ema = lv if ema is None else 0.95 * ema + 0.05 * lv
+        elapsed = time.time() - t0
+        if a.minutes and it == 20:
+            fitted = max(it + 1, int(a.minutes * 60 / (elapsed / it)))
+            print(f"\ntrain: {elapsed / it:.2f} s/iter; fitting {total} -> {fitted} iterations "
+                  f"into {a.minutes:g} min", file=sys.stderr, flush=True)
+            total = fitted
+        eta = elapsed / it * (total - it)
+        line = (f"epoch {it // per_epoch + 1:3d}  iter {it:5d}/{total}  loss {lv:6.3f} "
+                f"(avg {ema:6.3f})  lr {lr:.5f}  elapsed {fmt_time(elapsed)}  ETA {fmt_time(eta)}")
+        if tty:
+            print("\r" + line, end="", file=sys.stderr, flush=True)
+        elif it % 10 == 0 or it == total:
+            print(line, file=sys.stderr, flush=True)
+        if it % 50 == 0:
+            history.append({"iter": it, "loss": ema, "lr": lr, "elapsed_s": elapsed})
+    if tty:
+        print(file=sys.stderr)
+    train_s = time.time() - t0
+
+    ckpt = {"model": model.state_dict(), "num_classes": num_classes, "width": a.width,
+            "input_height": in_h, "input_width": in_w, "mean_bgr": MEAN_BGR, "scale": SCALE,
+            "class_names": CLASS_NAMES, "iters": total, "history": history,
+            "args": vars(a)}
+    summary = {"iters": total, "train_minutes": round(train_s / 60, 2), "final_loss": ema,
+               "params": params, "train_frames": len(images)}
+    if val_images is not None:
+        s = evaluate(model, val_images, val_labels, num_classes)
+        ckpt["val"] = {"miou": s["miou"], "macc": s["macc"], "aacc": s["aacc"],
+                       "iou": [None if math.isnan(v) else v for v in s["iou"]]}
+        summary.update(val_miou=s["miou"], val_macc=s["macc"], val_frames=len(val_images))
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+    torch.save(ckpt, a.out)
+    print(f"\n=== training summary ===\n{total} iterations ({total * a.batch} crops) in "
+          f"{train_s / 60:.1f} min, {params / 1e6:.2f} M parameters, final loss {ema:.3f}")
+    if val_images is not None:
+        print(f"held-out: {len(val_images)} frames at {in_w}x{in_h}")
+        print_scores(s, CLASS_NAMES)
+    print(f"checkpoint: {a.out}\n{json.dumps(summary)}")
+
+
+if __name__ == "__main__":
+    main()
