@@ -1,0 +1,67 @@
+// MovingLeastSquares: smooths a cloud by projecting each point onto a local polynomial surface
+// (PCL 1.13 pcl::MovingLeastSquares, upsampling NONE, projection SIMPLE).
+//
+// Datasheet
+//   Input    PointCloud; NaN/inf points are skipped (PCL's KdTree finds no neighbours for them).
+//   Output   one point per finite input point having ≥ 3 neighbours within search_radius_m
+//            (itself included), in input order, attributes copied; optionally normal_x/y/z and
+//            curvature (has_normals). Unorganised.
+//   Method   per point q with neighbours N (d² < r², float as FLANN): centroid and covariance in
+//            double; n = eigenvector of the smallest eigenvalue; m = q projected on the plane
+//            (n, centroid); curvature = |λ_min / trace|. For polynomial_order ≥ 2 and
+//            |N| ≥ (order+1)(order+2)/2: weighted least squares of the heights f = (p−m)·n over
+//            the Darboux frame (u, v) = (n × n.unitOrthogonal(), n.unitOrthogonal()) with weights
+//            exp(−|p−m|²/r²) (PCL uses search_radius², not sqr_gauss_param, here), solved by LLT
+//            in double; the output is m + c₀·n, normal n − c_u·u − c_v·v normalised. Otherwise the
+//            output is m with normal n.
+//   Params   MovingLeastSquaresConfig below. Order 0 and 1 both mean "plane only": PCL fits a
+//            polynomial only for order > 1, and order 1 would only tilt the plane PCA already fit.
+//   Precision positions are computed relative to the query point in double, so clouds far from
+//            the origin keep their precision (PCL sums absolute coordinates).
+//   Memory   configure(max_points) reserves the grid and a neighbour buffer; run() allocates
+//            nothing within that (a neighbourhood above max_neighbors is truncated and counted in
+//            truncated_neighborhoods()).
+//   Threads  one object per thread; use_parallel (oneTBB) gives results identical to serial.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "alight/kernels/neighbor_grid.hpp"
+#include "alight/kernels/point_cloud.hpp"
+#include "alight/status.hpp"
+
+namespace alight::kernels {
+
+struct MovingLeastSquaresConfig {
+  double search_radius_m = 0.03;  // neighbourhood radius and Gaussian width, metres, > 0
+  int polynomial_order = 2;       // 0..2
+  bool compute_normals = false;   // also output normal_* and curvature
+  int max_neighbors = 4096;       // neighbourhood buffer per point (closest are not preferred)
+  bool use_parallel = false;      // oneTBB path for large clouds
+};
+
+class MovingLeastSquares {
+ public:
+  Status configure(const MovingLeastSquaresConfig& config, std::size_t max_points);
+  Status run(const PointCloud& in, PointCloud& out);
+
+  std::size_t truncated_neighborhoods() const { return truncated_; }
+
+  struct Result {
+    bool valid = false;  // false: too few neighbours, point dropped
+    float x = 0, y = 0, z = 0, nx = 0, ny = 0, nz = 0, curvature = 0;
+  };
+  // Projects input point i (exposed for tests); `scratch` holds max_neighbors × 3 doubles.
+  Result project(const PointCloud& in, std::size_t i, double* scratch, bool& truncated) const;
+
+ private:
+  MovingLeastSquaresConfig config_;
+  bool configured_ = false;
+  NeighborGrid grid_;
+  std::vector<double> scratch_;
+  std::vector<Result> results_;
+  std::size_t truncated_ = 0;
+};
+
+}  // namespace alight::kernels

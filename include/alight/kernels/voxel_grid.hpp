@@ -1,0 +1,65 @@
+// VoxelGrid: voxel-grid centroid downsampling (PCL 1.13 pcl::VoxelGrid semantics).
+//
+// Datasheet
+//   Input    PointCloud (organised or not; NaN/inf points are skipped).
+//   Output   one point per occupied voxel holding ≥ min_points_per_voxel points: the centroid of
+//            its points (summed in double), the per-channel mean colour (truncated, as PCL's
+//            CentroidPoint does) and the most frequent label (smallest label on a tie). Points
+//            come out in PCL's order: voxel index i + j·nx + k·nx·ny over the bounding box,
+//            x fastest. The output is unorganised; normals are not carried.
+//   Method   voxel coordinates floor(p · (1/leaf)) in float exactly as PCL computes them, so
+//            boundary points land in the same voxel as in PCL; 64-bit voxel keys, LSD radix sort
+//            (stable: points of one voxel keep input order).
+//   Params   VoxelGridConfig below.
+//   Deviation from PCL: PCL computes the voxel index in int32 and, when the grid holds more
+//            than INT32_MAX voxels, warns and returns its input unchanged. Here keys are 64-bit
+//            (up to ~2^63 voxels over the bounding box), and a cloud beyond that, or with
+//            coordinates whose voxel index would not fit in int64, gets a kOutOfRange status and
+//            an empty output — never a silent pass-through. PCL's min_points_per_voxel default is
+//            0, which behaves like 1.
+//   Memory   configure(max_points) reserves keys, indices and scratch (~24 bytes/point); run()
+//            allocates only if the input exceeds max_points or `out` is below capacity.
+//   Threads  one object per thread. With use_parallel (oneTBB builds) the key pass runs in
+//            parallel; results are identical to the serial path.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "alight/kernels/point_cloud.hpp"
+#include "alight/status.hpp"
+
+namespace alight::kernels {
+
+struct VoxelGridConfig {
+  Eigen::Vector3f leaf_size_m{0.1f, 0.1f, 0.1f};  // voxel edge per axis, metres, > 0
+  int min_points_per_voxel = 1;                   // voxels with fewer points are dropped
+  bool use_parallel = false;                      // oneTBB path for large clouds
+};
+
+class VoxelGrid {
+ public:
+  Status configure(const VoxelGridConfig& config, std::size_t max_points);
+  Status run(const PointCloud& in, PointCloud& out);
+
+  const VoxelGridConfig& config() const { return config_; }
+  std::size_t occupied_voxels() const { return occupied_voxels_; }  // before min_points
+
+ private:
+  VoxelGridConfig config_;
+  bool configured_ = false;
+  std::size_t occupied_voxels_ = 0;
+  std::vector<std::uint64_t> keys_, keys_tmp_;
+  std::vector<std::uint32_t> index_, index_tmp_;
+  std::vector<std::uint32_t> labels_scratch_;
+  std::vector<std::uint32_t> histogram_;
+};
+
+// Sorts (key, value) pairs by key, stable, with `key_bits` significant bits; tmp arrays must
+// be at least as large as the data. Exposed for the neighbour grid and tests.
+void radix_sort_pairs(std::uint64_t* keys, std::uint32_t* values, std::uint64_t* keys_tmp,
+                      std::uint32_t* values_tmp, std::size_t n, int key_bits,
+                      std::vector<std::uint32_t>& histogram);
+
+}  // namespace alight::kernels

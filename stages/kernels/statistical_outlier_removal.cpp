@@ -1,0 +1,113 @@
+#include "alight/kernels/statistical_outlier_removal.hpp"
+
+#include <cmath>
+
+#ifdef ALIGHT_HAVE_TBB
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#endif
+
+namespace alight::kernels {
+
+Status StatisticalOutlierRemoval::configure(const StatisticalOutlierRemovalConfig& config,
+                                            std::size_t max_points) {
+  if (config.mean_k < 1)
+    return Status::make(StatusCode::kInvalidArgument, "outliers: mean_k = %d must be >= 1",
+                        config.mean_k);
+  if (!std::isfinite(config.stddev_mul))
+    return Status(StatusCode::kInvalidArgument, "outliers: stddev_mul must be finite");
+  config_ = config;
+  grid_.reserve(max_points);
+  distances_.reserve(max_points);
+  knn_index_.resize(static_cast<std::size_t>(config.mean_k) + 1);
+  knn_sq_dist_.resize(static_cast<std::size_t>(config.mean_k) + 1);
+  configured_ = true;
+  return Status::ok();
+}
+
+Status StatisticalOutlierRemoval::run(const PointCloud& in, PointCloud& out) {
+  if (!configured_)
+    return Status(StatusCode::kFailedPrecondition, "outliers: run before configure");
+  out.copy_layout_from(in);
+  out.has_normals = in.has_normals;
+  out.clear();
+  mean_ = stddev_ = threshold_ = 0;
+  const int k1 = config_.mean_k + 1;
+  ALIGHT_RETURN_IF_ERROR(grid_.build_for_knn(in, k1));
+  const std::size_t n_valid = grid_.size();
+  if (n_valid == 0) return Status::ok();  // empty or all-NaN: nothing to keep
+  if (n_valid < static_cast<std::size_t>(k1))
+    return Status::make(StatusCode::kFailedPrecondition,
+                        "outliers: %zu finite points, need more than mean_k = %d", n_valid,
+                        config_.mean_k);
+  const std::size_t n = in.size();
+  distances_.resize(n);
+
+  auto mean_distance = [&](std::size_t i, std::uint32_t* idx, float* d2) {
+    const int found = grid_.nearest_k(in.x[i], in.y[i], in.z[i], k1, idx, d2);
+    double sum = 0;
+    for (int j = 1; j < found; ++j) sum += std::sqrt(static_cast<double>(d2[j]));
+    return static_cast<float>(sum / config_.mean_k);
+  };
+
+  bool done = false;
+#ifdef ALIGHT_HAVE_TBB
+  if (config_.use_parallel && n >= 20000) {
+    struct Scratch {
+      std::vector<std::uint32_t> idx;
+      std::vector<float> d2;
+    };
+    tbb::enumerable_thread_specific<Scratch> scratch([&] {
+      return Scratch{std::vector<std::uint32_t>(k1), std::vector<float>(k1)};
+    });
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, n, 2048), [&](const tbb::blocked_range<std::size_t>& r) {
+          Scratch& s = scratch.local();
+          for (std::size_t i = r.begin(); i < r.end(); ++i)
+            distances_[i] = in.is_finite(i) ? mean_distance(i, s.idx.data(), s.d2.data()) : 0.0f;
+        });
+    done = true;
+  }
+#endif
+  if (!done) {
+    for (std::size_t i = 0; i < n; ++i)
+      distances_[i] =
+          in.is_finite(i) ? mean_distance(i, knn_index_.data(), knn_sq_dist_.data()) : 0.0f;
+  }
+
+  double sum = 0, sq_sum = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float d = distances_[i];
+    sum += d;
+    sq_sum += d * d;  // float square, as PCL
+  }
+  const double nv = static_cast<double>(n_valid);
+  mean_ = sum / nv;
+  const double variance = n_valid > 1 ? (sq_sum - sum * sum / nv) / (nv - 1.0) : 0.0;
+  stddev_ = std::sqrt(std::max(0.0, variance));
+  threshold_ = mean_ + config_.stddev_mul * stddev_;
+
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    kept += (in.is_finite(i) && !(distances_[i] > threshold_)) ? 1 : 0;
+  out.resize(kept);
+  std::size_t o = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!in.is_finite(i) || distances_[i] > threshold_) continue;
+    out.x[o] = in.x[i];
+    out.y[o] = in.y[i];
+    out.z[o] = in.z[i];
+    out.copy_attributes(in, i, o);
+    if (out.has_normals) {
+      out.normal_x[o] = in.normal_x[i];
+      out.normal_y[o] = in.normal_y[i];
+      out.normal_z[o] = in.normal_z[i];
+      out.curvature[o] = in.curvature[i];
+    }
+    ++o;
+  }
+  return Status::ok();
+}
+
+}  // namespace alight::kernels

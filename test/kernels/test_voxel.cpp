@@ -1,0 +1,171 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <map>
+#include <tuple>
+
+#include "alight/kernels/cloud_io.hpp"
+#include "alight/kernels/voxel_grid.hpp"
+#include "test_cloud_util.hpp"
+
+namespace alight::kernels {
+namespace {
+
+using testing::shared_pcl_file;
+
+TEST(VoxelGrid, CentroidsOfKnownVoxelsAreExact) {
+  PointCloud in;
+  // Voxel [0,1)^3 gets (0.25, 0.5, 0.5) and (0.75, 0.5, 0.5); voxel [2,3)x[0,1)x[0,1) one point.
+  in.push_back(0.25f, 0.5f, 0.5f);
+  in.push_back(2.5f, 0.25f, 0.75f);
+  in.push_back(0.75f, 0.5f, 0.5f);
+  in.push_back(NAN, 0.0f, 0.0f);
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {1.0f, 1.0f, 1.0f}}, 16).is_ok());
+  PointCloud out;
+  ASSERT_TRUE(vg.run(in, out).is_ok());
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_FLOAT_EQ(out.x[0], 0.5f);
+  EXPECT_FLOAT_EQ(out.y[0], 0.5f);
+  EXPECT_FLOAT_EQ(out.z[0], 0.5f);
+  EXPECT_FLOAT_EQ(out.x[1], 2.5f);
+  EXPECT_FLOAT_EQ(out.y[1], 0.25f);
+  EXPECT_FLOAT_EQ(out.z[1], 0.75f);
+}
+
+TEST(VoxelGrid, MatchesBruteForceGroupingOnRandomCloud) {
+  auto in = testing::noisy_sphere({0.3, -0.2, 1.0}, 0.5, 20000, 0.01, 7);
+  const Eigen::Vector3f leaf(0.05f, 0.07f, 0.03f);
+  std::map<std::tuple<long, long, long>, std::tuple<double, double, double, int>> ref;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    auto key = std::make_tuple(long(std::floor(in.x[i] * (1.0f / leaf.x()))),
+                               long(std::floor(in.y[i] * (1.0f / leaf.y()))),
+                               long(std::floor(in.z[i] * (1.0f / leaf.z()))));
+    auto& [sx, sy, sz, c] = ref[key];
+    sx += in.x[i], sy += in.y[i], sz += in.z[i], ++c;
+  }
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = leaf, .min_points_per_voxel = 3}, in.size()).is_ok());
+  PointCloud out;
+  ASSERT_TRUE(vg.run(in, out).is_ok());
+  std::size_t expected = 0;
+  for (auto& [k, v] : ref) expected += std::get<3>(v) >= 3;
+  ASSERT_EQ(out.size(), expected);
+  EXPECT_EQ(vg.occupied_voxels(), ref.size());
+  // Every output point is the centroid of its voxel.
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    auto key = std::make_tuple(long(std::floor(out.x[i] * (1.0f / leaf.x()))),
+                               long(std::floor(out.y[i] * (1.0f / leaf.y()))),
+                               long(std::floor(out.z[i] * (1.0f / leaf.z()))));
+    auto it = ref.find(key);
+    ASSERT_NE(it, ref.end());
+    auto [sx, sy, sz, c] = it->second;
+    EXPECT_NEAR(out.x[i], sx / c, 1e-6);
+    EXPECT_NEAR(out.y[i], sy / c, 1e-6);
+    EXPECT_NEAR(out.z[i], sz / c, 1e-6);
+  }
+}
+
+TEST(VoxelGrid, ColourIsAveragedAndLabelIsMajority) {
+  PointCloud in;
+  in.has_color = in.has_label = true;
+  in.push_back(0.1f, 0.1f, 0.1f);
+  in.push_back(0.2f, 0.1f, 0.1f);
+  in.push_back(0.3f, 0.1f, 0.1f);
+  in.rgba = {0xff102030u, 0xff302010u, 0xff000000u};
+  in.label = {4, 2, 4};
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {1, 1, 1}}, 8).is_ok());
+  PointCloud out;
+  ASSERT_TRUE(vg.run(in, out).is_ok());
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out.rgba[0], 0xff151515u);
+  EXPECT_EQ(out.label[0], 4u);
+}
+
+TEST(VoxelGrid, DegenerateInputs) {
+  VoxelGrid vg;
+  EXPECT_FALSE(vg.configure({.leaf_size_m = {0, 1, 1}}, 8).is_ok());
+  EXPECT_FALSE(vg.configure({.leaf_size_m = {NAN, 1, 1}}, 8).is_ok());
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {0.1f, 0.1f, 0.1f}}, 8).is_ok());
+  PointCloud empty, out;
+  EXPECT_TRUE(vg.run(empty, out).is_ok());
+  EXPECT_EQ(out.size(), 0u);
+  PointCloud nans;
+  nans.push_back(NAN, NAN, NAN);
+  nans.push_back(INFINITY, 0, 0);
+  EXPECT_TRUE(vg.run(nans, out).is_ok());
+  EXPECT_EQ(out.size(), 0u);
+}
+
+TEST(VoxelGrid, LargeExtentsBeyondInt32AreHandled) {
+  // PCL returns its input unchanged here: 10 km x 10 km x 10 m at 1 cm is 1e13 voxels.
+  PointCloud in;
+  in.push_back(0, 0, 0);
+  in.push_back(0.001f, 0.002f, 0.003f);
+  in.push_back(10000, 10000, 10);
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {0.01f, 0.01f, 0.01f}}, 8).is_ok());
+  PointCloud out;
+  ASSERT_TRUE(vg.run(in, out).is_ok());
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_NEAR(out.x[0], 0.0005f, 1e-7);
+  // Beyond int64 voxel indices: a clear error, never a silent pass-through.
+  in.push_back(1e30f, 0, 0);
+  const Status s = vg.run(in, out);
+  EXPECT_EQ(s.code(), StatusCode::kOutOfRange) << s.message();
+  EXPECT_EQ(out.size(), 0u);
+}
+
+TEST(VoxelGrid, UtmCoordinatesStayInTheirVoxel) {
+  PointCloud in;
+  for (int i = 0; i < 10; ++i) in.push_back(500000.0f + 0.125f * i, 4000000.0f, 100.0f);
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {0.5f, 0.5f, 0.5f}}, 16).is_ok());
+  PointCloud out;
+  ASSERT_TRUE(vg.run(in, out).is_ok());
+  EXPECT_EQ(out.size(), 3u);  // 0..0.375 | 0.5..0.875 | 1.0..1.125
+}
+
+TEST(VoxelGrid, ParallelEqualsSerial) {
+  auto in = testing::noisy_sphere({0, 0, 2}, 1.0, 200000, 0.02, 3);
+  VoxelGrid a, b;
+  ASSERT_TRUE(a.configure({.leaf_size_m = {0.02f, 0.02f, 0.02f}}, in.size()).is_ok());
+  ASSERT_TRUE(
+      b.configure({.leaf_size_m = {0.02f, 0.02f, 0.02f}, .use_parallel = true}, in.size()).is_ok());
+  PointCloud oa, ob;
+  ASSERT_TRUE(a.run(in, oa).is_ok());
+  ASSERT_TRUE(b.run(in, ob).is_ok());
+  ASSERT_EQ(oa.size(), ob.size());
+  EXPECT_EQ(oa.x, ob.x);
+  EXPECT_EQ(oa.y, ob.y);
+  EXPECT_EQ(oa.z, ob.z);
+}
+
+TEST(VoxelGrid, NoAllocationOnceWarm) {
+  auto in = testing::noisy_sphere({0, 0, 2}, 1.0, 5000, 0.02, 3);
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {0.05f, 0.05f, 0.05f}}, in.size()).is_ok());
+  PointCloud out;
+  ASSERT_TRUE(vg.run(in, out).is_ok());
+  const float* data = out.x.data();
+  const std::size_t cap = out.capacity();
+  ASSERT_TRUE(vg.run(in, out).is_ok());
+  EXPECT_EQ(out.x.data(), data);  // the buffer was reused, not reallocated
+  EXPECT_EQ(out.capacity(), cap);
+}
+
+TEST(VoxelGrid, PclGoldenBunnyLeaf002Gives103Points) {
+  const std::string path = shared_pcl_file("bun0.pcd");
+  ALIGHT_REQUIRE_SHARED_FILE(path);
+  PointCloud in, out;
+  ASSERT_TRUE(read_pcd(path, in).is_ok());
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {0.02f, 0.02f, 0.02f}}, in.size()).is_ok());
+  ASSERT_TRUE(vg.run(in, out).is_ok());
+  EXPECT_EQ(out.size(), 103u);
+}
+
+}  // namespace
+}  // namespace alight::kernels
