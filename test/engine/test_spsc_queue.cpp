@@ -1,0 +1,224 @@
+// Tests for alight::engine::SpscQueue: single-thread semantics, element lifetimes, and a
+// two-thread stress run that checks order and that every element is destroyed exactly once.
+#include "alight/engine/spsc_queue.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace alight::engine {
+namespace {
+
+#if defined(__SANITIZE_THREAD__)
+#define ALIGHT_TEST_UNDER_TSAN 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define ALIGHT_TEST_UNDER_TSAN 1
+#endif
+#endif
+
+#if defined(ALIGHT_TEST_UNDER_TSAN)
+constexpr std::uint64_t kStressItems = 200'000;  // TSan slows atomics ~20-50x
+#else
+constexpr std::uint64_t kStressItems = 5'000'000;
+#endif
+
+// Counts live instances and catches double destruction and use of destroyed objects.
+struct Tracked {
+  static inline std::atomic<std::int64_t> constructed{0};
+  static inline std::atomic<std::int64_t> destroyed{0};
+  static inline std::atomic<std::int64_t> bad_destructions{0};
+  static constexpr std::uint32_t kAliveTag = 0xA11CE5u;
+  static constexpr std::uint32_t kDeadTag = 0xDEADu;
+
+  explicit Tracked(std::uint64_t v) : value(v) { constructed.fetch_add(1); }
+  Tracked(const Tracked& other) : value(other.value) { constructed.fetch_add(1); }
+  Tracked(Tracked&& other) noexcept : value(other.value) { constructed.fetch_add(1); }
+  Tracked& operator=(const Tracked&) = delete;
+  ~Tracked() {
+    if (tag != kAliveTag) bad_destructions.fetch_add(1);
+    tag = kDeadTag;
+    destroyed.fetch_add(1);
+  }
+
+  static void reset_counters() {
+    constructed = 0;
+    destroyed = 0;
+    bad_destructions = 0;
+  }
+  static std::int64_t live() { return constructed.load() - destroyed.load(); }
+
+  std::uint64_t value;
+  std::uint32_t tag = kAliveTag;
+};
+
+TEST(SpscQueue, CapacityRoundsUpToPowerOfTwo) {
+  EXPECT_EQ(SpscQueue<int>(0).capacity(), 1u);
+  EXPECT_EQ(SpscQueue<int>(1).capacity(), 1u);
+  EXPECT_EQ(SpscQueue<int>(2).capacity(), 2u);
+  EXPECT_EQ(SpscQueue<int>(3).capacity(), 4u);
+  EXPECT_EQ(SpscQueue<int>(5).capacity(), 8u);
+  EXPECT_EQ(SpscQueue<int>(1000).capacity(), 1024u);
+  EXPECT_EQ(SpscQueue<int>(1024).capacity(), 1024u);
+}
+
+TEST(SpscQueue, AbsurdCapacityIsRejectedAtConstruction) {
+  EXPECT_THROW(SpscQueue<std::uint64_t>(SIZE_MAX / 2), std::length_error);
+}
+
+TEST(SpscQueue, IndicesAndSlotsAreOnSeparateCacheLines) {
+  SpscQueue<char> queue(4);
+  EXPECT_EQ(alignof(SpscQueue<char>), kCacheLineBytes);
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(&queue) % kCacheLineBytes, 0u);
+  ASSERT_TRUE(queue.try_push('a'));
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(queue.front()) % kCacheLineBytes, 0u);
+}
+
+TEST(SpscQueue, EmptyQueueHasNoFront) {
+  SpscQueue<int> queue(4);
+  EXPECT_TRUE(queue.empty());
+  EXPECT_EQ(queue.size_approx(), 0u);
+  EXPECT_EQ(queue.front(), nullptr);
+}
+
+TEST(SpscQueue, FillsToCapacityThenRefuses) {
+  SpscQueue<int> queue(4);
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_TRUE(queue.try_push(i)) << i;
+    EXPECT_EQ(queue.size_approx(), static_cast<std::size_t>(i + 1));
+  }
+  EXPECT_FALSE(queue.try_push(99));
+  EXPECT_EQ(queue.size_approx(), 4u);
+  // The refused element did not overwrite anything.
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_NE(queue.front(), nullptr);
+    EXPECT_EQ(*queue.front(), i);
+    queue.pop();
+  }
+  EXPECT_TRUE(queue.empty());
+  EXPECT_EQ(queue.front(), nullptr);
+}
+
+TEST(SpscQueue, FrontDoesNotConsume) {
+  SpscQueue<int> queue(2);
+  ASSERT_TRUE(queue.try_push(7));
+  ASSERT_TRUE(queue.try_push(8));
+  EXPECT_EQ(*queue.front(), 7);
+  EXPECT_EQ(*queue.front(), 7);
+  *queue.front() = 70;  // the consumer may work on the element in place
+  EXPECT_EQ(*queue.front(), 70);
+  queue.pop();
+  EXPECT_EQ(*queue.front(), 8);
+}
+
+TEST(SpscQueue, WrapsAroundManyTimesKeepingFifoOrder) {
+  SpscQueue<int> queue(4);
+  int next_in = 0;
+  int next_out = 0;
+  // Uneven push/pop batches move the indices across the ring boundary at every offset.
+  for (int round = 0; round < 1000; ++round) {
+    const int pushes = 1 + round % 4;
+    for (int i = 0; i < pushes; ++i) {
+      if (queue.try_push(next_in)) ++next_in;
+    }
+    const int pops = 1 + (round * 7) % 4;
+    for (int i = 0; i < pops && queue.front() != nullptr; ++i) {
+      ASSERT_EQ(*queue.front(), next_out);
+      queue.pop();
+      ++next_out;
+    }
+    ASSERT_EQ(queue.size_approx(), static_cast<std::size_t>(next_in - next_out));
+  }
+  EXPECT_GT(next_in, 1000);
+}
+
+TEST(SpscQueue, CapacityOneWorks) {
+  SpscQueue<std::string> queue(1);
+  ASSERT_TRUE(queue.try_push("first"));
+  EXPECT_FALSE(queue.try_push("second"));
+  EXPECT_EQ(*queue.front(), "first");
+  queue.pop();
+  ASSERT_TRUE(queue.try_push(3, 'x'));  // emplace: std::string(3, 'x')
+  EXPECT_EQ(*queue.front(), "xxx");
+}
+
+TEST(SpscQueue, MoveOnlyElements) {
+  SpscQueue<std::unique_ptr<int>> queue(2);
+  ASSERT_TRUE(queue.try_push(std::make_unique<int>(5)));
+  std::unique_ptr<int> out = std::move(*queue.front());
+  queue.pop();
+  ASSERT_NE(out, nullptr);
+  EXPECT_EQ(*out, 5);
+}
+
+TEST(SpscQueue, RefusedPushConstructsNothing) {
+  Tracked::reset_counters();
+  {
+    SpscQueue<Tracked> queue(2);
+    ASSERT_TRUE(queue.try_push(std::uint64_t{1}));
+    ASSERT_TRUE(queue.try_push(std::uint64_t{2}));
+    EXPECT_EQ(Tracked::constructed.load(), 2);
+    EXPECT_FALSE(queue.try_push(std::uint64_t{3}));
+    EXPECT_EQ(Tracked::constructed.load(), 2);
+  }
+  EXPECT_EQ(Tracked::live(), 0);
+}
+
+TEST(SpscQueue, PopDestroysAndDestructorDestroysTheRest) {
+  Tracked::reset_counters();
+  {
+    SpscQueue<Tracked> queue(8);
+    for (std::uint64_t i = 0; i < 5; ++i) ASSERT_TRUE(queue.try_push(i));
+    EXPECT_EQ(Tracked::live(), 5);
+    queue.pop();
+    queue.pop();
+    EXPECT_EQ(Tracked::live(), 3);
+    EXPECT_EQ(queue.front()->value, 2u);
+  }
+  EXPECT_EQ(Tracked::live(), 0);
+  EXPECT_EQ(Tracked::constructed.load(), 5);
+  EXPECT_EQ(Tracked::bad_destructions.load(), 0);
+}
+
+TEST(SpscQueue, TwoThreadStressKeepsOrderAndLifetimes) {
+  Tracked::reset_counters();
+  std::uint64_t received = 0;
+  std::uint64_t out_of_order = 0;
+  {
+    // A small ring forces frequent full/empty transitions, which exercise the cached-index
+    // refresh paths on both sides.
+    SpscQueue<Tracked> queue(64);
+    std::thread producer([&queue] {
+      for (std::uint64_t i = 0; i < kStressItems; ++i) {
+        while (!queue.try_push(i)) std::this_thread::yield();
+      }
+    });
+    while (received < kStressItems) {
+      Tracked* item = queue.front();
+      if (item == nullptr) {
+        std::this_thread::yield();
+        continue;
+      }
+      if (item->value != received || item->tag != Tracked::kAliveTag) ++out_of_order;
+      queue.pop();
+      ++received;
+    }
+    producer.join();
+    EXPECT_TRUE(queue.empty());
+    // Leave a few elements behind for the destructor to clean up.
+    for (std::uint64_t i = 0; i < 10; ++i) ASSERT_TRUE(queue.try_push(i));
+  }
+  EXPECT_EQ(received, kStressItems);
+  EXPECT_EQ(out_of_order, 0u);
+  EXPECT_EQ(Tracked::constructed.load(), static_cast<std::int64_t>(kStressItems + 10));
+  EXPECT_EQ(Tracked::live(), 0);
+  EXPECT_EQ(Tracked::bad_destructions.load(), 0);
+}
+
+}  // namespace
+}  // namespace alight::engine
