@@ -6,3 +6,8 @@ alight_library(alight_engine ${CMAKE_CURRENT_SOURCE_DIR} yaml-cpp Threads::Threa
 # binary and the tests, so a run can prove that process() does not allocate.
 add_library(alight_alloc_counter OBJECT alloc_counter/alloc_counter.cpp)
 target_link_libraries(alight_alloc_counter PUBLIC alight_headers)
+find_package(nlohmann_json 3 REQUIRED)
+target_link_libraries(alight_engine PUBLIC nlohmann_json::nlohmann_json)
+
+# Generic stages for testing the engine on its own (and the placeholder demo graph).
+alight_library(alight_engine_testing ${CMAKE_CURRENT_SOURCE_DIR}/testing alight_engine)

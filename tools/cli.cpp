@@ -58,25 +58,26 @@ void Args::option(std::string name, std::string metavar, std::string help, std::
 
 void Args::option(std::string name, std::string metavar, std::string help,
                   std::vector<std::string>* out) {
-  options_.push_back({std::move(name), std::move(metavar), std::move(help), "", true, false,
-                      false, [out](const std::string& v) {
+  options_.push_back({std::move(name), std::move(metavar), std::move(help), "", true, false, false,
+                      [out](const std::string& v) {
                         out->push_back(v);
                         return true;
                       }});
 }
 
 void Args::flag(std::string name, std::string help, bool* out) {
-  options_.push_back({std::move(name), "", std::move(help), "", false, false, false,
-                      [out](const std::string&) {
-                        *out = true;
-                        return true;
-                      }});
+  options_.push_back(
+      {std::move(name), "", std::move(help), "", false, false, false, [out](const std::string&) {
+         *out = true;
+         return true;
+       }});
 }
 
 std::string Args::help_text() const {
   std::ostringstream os;
   os << "usage: " << usage_;
-  for (const auto& p : positionals_) os << (p.required ? " " : " [") << p.name << (p.required ? "" : "]");
+  for (const auto& p : positionals_)
+    os << (p.required ? " " : " [") << p.name << (p.required ? "" : "]");
   if (!options_.empty()) os << " [options]";
   os << "\n\n" << description_ << "\n";
   if (!positionals_.empty()) {
@@ -101,7 +102,8 @@ int Args::parse(int argc, char** argv) {
       std::fputs(help_text().c_str(), stdout);
       return 0;
     }
-    if (arg.size() > 1 && arg[0] == '-' && !(arg.size() > 1 && (std::isdigit(arg[1]) || arg[1] == '.'))) {
+    if (arg.size() > 1 && arg[0] == '-' &&
+        !(arg.size() > 1 && (std::isdigit(arg[1]) || arg[1] == '.'))) {
       std::string value;
       bool has_inline = false;
       if (auto eq = arg.find('='); eq != std::string::npos) {
@@ -133,7 +135,8 @@ int Args::parse(int argc, char** argv) {
       continue;
     }
     if (next_positional >= positionals_.size()) {
-      std::fprintf(stderr, "%s: unexpected argument '%s' (see --help)\n", usage_.c_str(), arg.c_str());
+      std::fprintf(stderr, "%s: unexpected argument '%s' (see --help)\n", usage_.c_str(),
+                   arg.c_str());
       return 2;
     }
     positionals_[next_positional].set(arg);
@@ -141,7 +144,8 @@ int Args::parse(int argc, char** argv) {
   }
   for (const auto& p : positionals_) {
     if (p.required && !p.seen) {
-      std::fprintf(stderr, "%s: missing argument %s (see --help)\n", usage_.c_str(), p.name.c_str());
+      std::fprintf(stderr, "%s: missing argument %s (see --help)\n", usage_.c_str(),
+                   p.name.c_str());
       return 2;
     }
   }

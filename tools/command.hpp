@@ -27,6 +27,6 @@ struct CommandRegistrar {
 
 #define ALIGHT_CONCAT_INNER(a, b) a##b
 #define ALIGHT_CONCAT(a, b) ALIGHT_CONCAT_INNER(a, b)
-#define ALIGHT_COMMAND(name, summary, fn)                                          \
-  static const ::alight::tools::CommandRegistrar ALIGHT_CONCAT(alight_cmd_, __LINE__)( \
-      ::alight::tools::Command{name, summary, fn})
+#define ALIGHT_COMMAND(name, summary, fn)                       \
+  static const ::alight::tools::CommandRegistrar ALIGHT_CONCAT( \
+      alight_cmd_, __LINE__)(::alight::tools::Command{name, summary, fn})

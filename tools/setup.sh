@@ -7,7 +7,7 @@ set -euo pipefail
 
 packages=(build-essential cmake pkg-config clang-format
   libeigen3-dev libopencv-dev libyaml-cpp-dev libtbb-dev libboost-dev liblzf-dev
-  libgtest-dev libgmock-dev libbenchmark-dev)
+  libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev)
 for arg in "$@"; do
   case "$arg" in
     --pcl) packages+=(libpcl-dev) ;;

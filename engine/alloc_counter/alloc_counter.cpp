@@ -31,13 +31,23 @@ void* allocate_aligned(std::size_t n, std::align_val_t align) {
 }  // namespace
 
 extern "C" {
-std::uint64_t alight_alloc_total() { return g_total.load(std::memory_order_relaxed); }
-std::uint64_t alight_alloc_in_process() { return g_in_process.load(std::memory_order_relaxed); }
-void alight_alloc_mark_process(bool inside) { t_in_process = inside; }
+std::uint64_t alight_alloc_total() {
+  return g_total.load(std::memory_order_relaxed);
+}
+std::uint64_t alight_alloc_in_process() {
+  return g_in_process.load(std::memory_order_relaxed);
+}
+void alight_alloc_mark_process(bool inside) {
+  t_in_process = inside;
+}
 }
 
-void* operator new(std::size_t n) { return allocate(n); }
-void* operator new[](std::size_t n) { return allocate(n); }
+void* operator new(std::size_t n) {
+  return allocate(n);
+}
+void* operator new[](std::size_t n) {
+  return allocate(n);
+}
 void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
   count();
   return std::malloc(n ? n : 1);
@@ -46,13 +56,33 @@ void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
   count();
   return std::malloc(n ? n : 1);
 }
-void* operator new(std::size_t n, std::align_val_t a) { return allocate_aligned(n, a); }
-void* operator new[](std::size_t n, std::align_val_t a) { return allocate_aligned(n, a); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void* operator new(std::size_t n, std::align_val_t a) {
+  return allocate_aligned(n, a);
+}
+void* operator new[](std::size_t n, std::align_val_t a) {
+  return allocate_aligned(n, a);
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
+  std::free(p);
+}

@@ -64,23 +64,32 @@ class [[nodiscard]] Status {
 
 inline const char* to_string(StatusCode code) {
   switch (code) {
-    case StatusCode::kOk: return "ok";
-    case StatusCode::kInvalidArgument: return "invalid argument";
-    case StatusCode::kNotFound: return "not found";
-    case StatusCode::kOutOfRange: return "out of range";
-    case StatusCode::kFailedPrecondition: return "failed precondition";
-    case StatusCode::kDataLoss: return "data loss";
-    case StatusCode::kResourceExhausted: return "resource exhausted";
-    case StatusCode::kEndOfStream: return "end of stream";
-    case StatusCode::kInternal: return "internal";
+    case StatusCode::kOk:
+      return "ok";
+    case StatusCode::kInvalidArgument:
+      return "invalid argument";
+    case StatusCode::kNotFound:
+      return "not found";
+    case StatusCode::kOutOfRange:
+      return "out of range";
+    case StatusCode::kFailedPrecondition:
+      return "failed precondition";
+    case StatusCode::kDataLoss:
+      return "data loss";
+    case StatusCode::kResourceExhausted:
+      return "resource exhausted";
+    case StatusCode::kEndOfStream:
+      return "end of stream";
+    case StatusCode::kInternal:
+      return "internal";
   }
   return "unknown";
 }
 
 // Returns early from the enclosing function when expr is not ok.
-#define ALIGHT_RETURN_IF_ERROR(expr)        \
-  do {                                      \
-    ::alight::Status _alight_s = (expr);    \
+#define ALIGHT_RETURN_IF_ERROR(expr)          \
+  do {                                        \
+    ::alight::Status _alight_s = (expr);      \
     if (!_alight_s.is_ok()) return _alight_s; \
   } while (0)
 

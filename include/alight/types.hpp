@@ -53,9 +53,9 @@ struct RigCalibration {
   PinholeCamera left;
   PinholeCamera right;
   PinholeCamera rgb;
-  double baseline_m = 0.05;                      // right camera sits at +baseline along S.x
-  Transform T_RGB_S = Transform::Identity();     // left stereo frame into the RGB frame
-  Transform T_B_S = Transform::Identity();       // left stereo frame into the body frame
+  double baseline_m = 0.05;                   // right camera sits at +baseline along S.x
+  Transform T_RGB_S = Transform::Identity();  // left stereo frame into the RGB frame
+  Transform T_B_S = Transform::Identity();    // left stereo frame into the body frame
 };
 
 // The paper's 11 semantic classes. The numeric values are the label values written to
@@ -77,8 +77,16 @@ enum class SemanticClass : std::uint8_t {
 constexpr int kNumSemanticClasses = 11;
 
 constexpr std::array<std::string_view, kNumSemanticClasses> kSemanticClassNames = {
-    "water",       "people_animals", "sky",      "trees",      "man_made_obstacles",
-    "nature_obstacles", "safe_landing_site", "light", "vehicles", "background",
+    "water",
+    "people_animals",
+    "sky",
+    "trees",
+    "man_made_obstacles",
+    "nature_obstacles",
+    "safe_landing_site",
+    "light",
+    "vehicles",
+    "background",
     "buildings"};
 
 inline std::string_view class_name(SemanticClass c) {
@@ -87,6 +95,8 @@ inline std::string_view class_name(SemanticClass c) {
 }
 
 // Only one class is a landing site in the paper's taxonomy.
-constexpr bool is_safe_class(SemanticClass c) { return c == SemanticClass::kSafeLanding; }
+constexpr bool is_safe_class(SemanticClass c) {
+  return c == SemanticClass::kSafeLanding;
+}
 
 }  // namespace alight

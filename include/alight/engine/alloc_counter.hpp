@@ -18,8 +18,12 @@ void alight_alloc_mark_process(bool inside) __attribute__((weak));
 
 namespace alight::engine {
 
-inline bool alloc_counter_available() { return alight_alloc_total != nullptr; }
-inline std::uint64_t alloc_total() { return alloc_counter_available() ? alight_alloc_total() : 0; }
+inline bool alloc_counter_available() {
+  return alight_alloc_total != nullptr;
+}
+inline std::uint64_t alloc_total() {
+  return alloc_counter_available() ? alight_alloc_total() : 0;
+}
 inline std::uint64_t alloc_in_process() {
   return alloc_counter_available() ? alight_alloc_in_process() : 0;
 }

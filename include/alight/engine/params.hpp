@@ -1,0 +1,180 @@
+// Stage parameters: a plain Config struct with in-class defaults, described once by a
+// ParamTable so that YAML can fill it with checks. Errors name file:line and the key.
+//
+//   struct Config { double leaf_size_m = 0.1; int min_points = 1; };
+//   static void declare(ParamTable<Config>& t) {
+//     t.add("leaf_size_m", &Config::leaf_size_m, "m", "voxel edge length", 1e-4, 100.0);
+//   }
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "alight/status.hpp"
+
+namespace alight::engine {
+
+// Where a YAML node came from, for error messages.
+struct SourceLoc {
+  std::string file;
+  int line = 0;  // 1-based; 0 if unknown
+  std::string where() const {
+    std::ostringstream os;
+    os << (file.empty() ? "<graph>" : file);
+    if (line > 0) os << ":" << line;
+    return os.str();
+  }
+};
+
+inline SourceLoc loc_of(const std::string& file, const YAML::Node& n) {
+  return SourceLoc{file, n.Mark().line >= 0 ? n.Mark().line + 1 : 0};
+}
+
+struct ParamInfo {
+  std::string key, unit, help, default_text, range_text;
+};
+
+template <class C>
+class ParamTable {
+ public:
+  static constexpr double kInf = std::numeric_limits<double>::infinity();
+
+  ParamTable& add(const char* key, double C::*f, const char* unit, const char* help,
+                  double lo = -kInf, double hi = kInf) {
+    return add_number<double>(key, f, unit, help, lo, hi);
+  }
+  ParamTable& add(const char* key, float C::*f, const char* unit, const char* help,
+                  double lo = -kInf, double hi = kInf) {
+    return add_number<float>(key, f, unit, help, lo, hi);
+  }
+  ParamTable& add(const char* key, int C::*f, const char* unit, const char* help, double lo = -kInf,
+                  double hi = kInf) {
+    return add_number<int>(key, f, unit, help, lo, hi);
+  }
+  ParamTable& add(const char* key, std::int64_t C::*f, const char* unit, const char* help,
+                  double lo = -kInf, double hi = kInf) {
+    return add_number<std::int64_t>(key, f, unit, help, lo, hi);
+  }
+  ParamTable& add(const char* key, bool C::*f, const char* help) {
+    entries_.push_back({{key, "", help, "", "true|false"},
+                        [f](const YAML::Node& n, C& c, const SourceLoc& at) {
+                          bool v;
+                          if (!YAML::convert<bool>::decode(n, v))
+                            return error(at, n, "expected true or false");
+                          c.*f = v;
+                          return Status::ok();
+                        },
+                        [f](const C& c) { return std::string(c.*f ? "true" : "false"); }});
+    return *this;
+  }
+  ParamTable& add(const char* key, std::string C::*f, const char* help,
+                  std::vector<std::string> choices = {}) {
+    std::string range;
+    for (const auto& ch : choices) range += (range.empty() ? "" : "|") + ch;
+    entries_.push_back({{key, "", help, "", range},
+                        [f, choices, key](const YAML::Node& n, C& c, const SourceLoc& at) {
+                          if (!n.IsScalar()) return error(at, n, "expected a string");
+                          std::string v = n.Scalar();
+                          if (!choices.empty()) {
+                            bool ok = false;
+                            for (const auto& ch : choices) ok = ok || ch == v;
+                            if (!ok)
+                              return error(at, n,
+                                           ("'" + v + "' is not one of the choices").c_str());
+                          }
+                          c.*f = v;
+                          (void)key;
+                          return Status::ok();
+                        },
+                        [f](const C& c) { return c.*f; }});
+    return *this;
+  }
+
+  // Fills cfg from a YAML map. Unknown keys, wrong types and out-of-range values fail.
+  Status apply(const YAML::Node& params, C& cfg, const std::string& file,
+               const std::string& node_name) const {
+    if (!params || params.IsNull()) return Status::ok();
+    if (!params.IsMap())
+      return Status::make(StatusCode::kInvalidArgument, "%s: node '%s': params: expected a map",
+                          loc_of(file, params).where().c_str(), node_name.c_str());
+    for (auto it = params.begin(); it != params.end(); ++it) {
+      const std::string key = it->first.as<std::string>();
+      const Entry* e = find(key);
+      if (!e) {
+        std::string known;
+        for (const auto& x : entries_) known += (known.empty() ? "" : ", ") + x.info.key;
+        return Status::make(
+            StatusCode::kInvalidArgument, "%s: node '%s': unknown parameter '%s' (known: %s)",
+            loc_of(file, it->first).where().c_str(), node_name.c_str(), key.c_str(), known.c_str());
+      }
+      SourceLoc at = loc_of(file, it->second);
+      Status s = e->set(it->second, cfg, at);
+      if (!s.is_ok())
+        return Status::make(s.code(), "%s: node '%s': parameter '%s': %s", at.where().c_str(),
+                            node_name.c_str(), key.c_str(), s.message());
+    }
+    return Status::ok();
+  }
+
+  std::vector<ParamInfo> describe(const C& defaults = C{}) const {
+    std::vector<ParamInfo> out;
+    for (const auto& e : entries_) {
+      ParamInfo i = e.info;
+      i.default_text = e.show(defaults);
+      out.push_back(i);
+    }
+    return out;
+  }
+
+ private:
+  struct Entry {
+    ParamInfo info;
+    std::function<Status(const YAML::Node&, C&, const SourceLoc&)> set;
+    std::function<std::string(const C&)> show;
+  };
+
+  static Status error(const SourceLoc&, const YAML::Node& n, const char* what) {
+    return Status::make(StatusCode::kInvalidArgument, "%s (got '%s')", what,
+                        n.IsScalar() ? n.Scalar().c_str() : "a non-scalar");
+  }
+
+  template <class V>
+  ParamTable& add_number(const char* key, V C::*f, const char* unit, const char* help, double lo,
+                         double hi) {
+    std::ostringstream range;
+    range << "[" << lo << ", " << hi << "]";
+    entries_.push_back({{key, unit, help, "", range.str()},
+                        [f, lo, hi](const YAML::Node& n, C& c, const SourceLoc& at) {
+                          V v;
+                          if (!n.IsScalar() || !YAML::convert<V>::decode(n, v))
+                            return error(at, n, "expected a number");
+                          if (static_cast<double>(v) < lo || static_cast<double>(v) > hi)
+                            return Status::make(StatusCode::kOutOfRange, "%s is outside [%g, %g]",
+                                                n.Scalar().c_str(), lo, hi);
+                          c.*f = v;
+                          return Status::ok();
+                        },
+                        [f](const C& c) {
+                          std::ostringstream os;
+                          os << c.*f;
+                          return os.str();
+                        }});
+    return *this;
+  }
+
+  const Entry* find(const std::string& key) const {
+    for (const auto& e : entries_)
+      if (e.info.key == key) return &e;
+    return nullptr;
+  }
+
+  std::vector<Entry> entries_;
+};
+
+}  // namespace alight::engine

@@ -1,0 +1,103 @@
+// The Stage interface. A stage is a class with typed port members and a nested Config.
+//
+// Lifecycle: configure(const Config&) → start(StartContext&) (the only place that may
+// allocate) → process(Context&) repeatedly → stop(). process() must not allocate, lock or
+// throw; the engine counts allocations made inside it (see alloc_counter.hpp) and reports
+// them in the run summary.
+//
+// Scheduling: a stage with no inputs is a source; the engine calls it at its node's rate
+// (realtime) or as fast as back-pressure allows (deterministic replay), and it ends the
+// stream by returning kEndOfStream. Any other stage runs once per frame: when every required
+// input holds a message of the same frame (seq); optional inputs contribute what they hold.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "alight/engine/clock.hpp"
+#include "alight/engine/message.hpp"
+#include "alight/engine/params.hpp"
+#include "alight/engine/port.hpp"
+#include "alight/status.hpp"
+
+namespace alight::engine {
+
+class Context {
+ public:
+  // The graph's clock: monotonic time live, recorded time in replay.
+  TimeNs now_ns() const { return clock_->now_ns(); }
+  // The frame this call works on (a source's call: the frame it is emitting).
+  const MsgHeader& header() const { return header_; }
+  std::uint64_t seq() const { return header_.seq; }
+  // Sources: sets the sensor timestamp of the frame being emitted (defaults to now_ns()).
+  void set_stamp_ns(TimeNs t) { header_.stamp_ns = t; }
+  // True after a deadline miss when the node's policy is degrade: do less work.
+  bool degraded() const { return degraded_; }
+  const std::string& node_name() const { return *node_name_; }
+
+ private:
+  friend class Runtime;
+  friend class StageHarness;
+  const Clock* clock_ = nullptr;
+  MsgHeader header_;
+  bool degraded_ = false;
+  const std::string* node_name_ = nullptr;
+};
+
+class StartContext {
+ public:
+  const std::string& node_name() const { return *node_name_; }
+  bool deterministic() const { return deterministic_; }
+
+ private:
+  friend class Runtime;
+  friend class StageHarness;
+  const std::string* node_name_ = nullptr;
+  bool deterministic_ = false;
+};
+
+class Stage {
+ public:
+  Stage() = default;
+  Stage(const Stage&) = delete;
+  Stage& operator=(const Stage&) = delete;
+  virtual ~Stage() = default;
+
+  virtual Status start(StartContext&) { return Status::ok(); }
+  virtual Status process(Context& ctx) = 0;
+  virtual void stop() {}
+
+  const std::vector<InputBase*>& inputs() const { return inputs_; }
+  const std::vector<OutputBase*>& outputs() const { return outputs_; }
+  bool is_source() const { return inputs_.empty(); }
+  InputBase* find_input(const std::string& name) const {
+    for (auto* p : inputs_)
+      if (p->name() == name) return p;
+    return nullptr;
+  }
+  OutputBase* find_output(const std::string& name) const {
+    for (auto* p : outputs_)
+      if (p->name() == name) return p;
+    return nullptr;
+  }
+
+ private:
+  friend class InputBase;
+  friend class OutputBase;
+  std::vector<InputBase*> inputs_;
+  std::vector<OutputBase*> outputs_;
+};
+
+inline InputBase::InputBase(Stage* owner, const char* name, std::type_index type,
+                            const char* type_name, PortRequirement req)
+    : PortBase(name, type, type_name), required_(req == PortRequirement::kRequired) {
+  owner->inputs_.push_back(this);
+}
+
+inline OutputBase::OutputBase(Stage* owner, const char* name, std::type_index type,
+                              const char* type_name)
+    : PortBase(name, type, type_name) {
+  owner->outputs_.push_back(this);
+}
+
+}  // namespace alight::engine

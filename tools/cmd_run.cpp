@@ -1,0 +1,101 @@
+// alight run GRAPH.yaml — builds a graph, runs it in real time or deterministic replay, and
+// prints the run summary.
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+
+#include "alight/engine/graph.hpp"
+#include "alight/engine/runtime.hpp"
+#include "alight/stages/builtin.hpp"
+#include "cli.hpp"
+#include "command.hpp"
+#include "run_hooks.hpp"
+
+namespace alight::tools {
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) {
+  g_stop.store(true);
+}
+
+int run_main(int argc, char** argv) {
+  std::string graph_path, trace_path, summary_path;
+  std::vector<std::string> sets;
+  bool json = false, deterministic = false, single_thread = false, lock_memory = false;
+  std::int64_t frames = 0;
+  double duration_s = 0;
+  Args a("alight run",
+         "Runs a dataflow graph and prints per-stage latency, deadline misses, "
+         "drops and end-to-end latency.\nCtrl-C stops it cleanly: the sources stop, "
+         "the graph drains, and every output file is flushed.");
+  a.positional("GRAPH.yaml", "the graph to run (see graphs/)", &graph_path);
+  a.option("--set", "NODE.PARAM=VALUE", "override a stage parameter (repeatable)", &sets);
+  a.option("--trace", "FILE", "write a Chrome trace-event JSON (open it in Perfetto)", &trace_path);
+  a.option("--frames", "N", "stop the sources after N frames", &frames);
+  a.option("--duration", "S", "stop after S seconds", &duration_s);
+  a.flag("--deterministic", "replay clock, back-pressure instead of drops, output digest",
+         &deterministic);
+  a.flag("--single-thread", "run every stage on one thread (overrides the graph's layout)",
+         &single_thread);
+  a.flag("--mlock", "lock all memory (mlockall); warns when not permitted", &lock_memory);
+  a.option("--summary-out", "FILE", "also write the JSON summary to FILE", &summary_path);
+  a.flag("--json", "print the summary as JSON instead of a table", &json);
+  if (int rc = a.parse(argc, argv); rc >= 0) return rc;
+
+  engine::GraphSpec spec;
+  Status s = engine::load_graph_file(graph_path, &spec);
+  for (const auto& set : sets)
+    if (s.is_ok()) s = engine::apply_param_override(spec, set);
+  engine::StageRegistry registry;
+  stages::register_builtin_stages(registry);
+  std::unique_ptr<engine::Graph> graph;
+  if (s.is_ok()) s = engine::Graph::build(std::move(spec), registry, &graph);
+  if (!s.is_ok()) {
+    std::fprintf(stderr, "alight run: %s\n", s.message());
+    return 1;
+  }
+
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  engine::RunOptions opt;
+  opt.deterministic = deterministic;
+  opt.max_frames = frames;
+  opt.duration_s = duration_s;
+  opt.trace_path = trace_path;
+  opt.single_thread = single_thread;
+  opt.lock_memory = lock_memory;
+  engine::Runtime runtime(*graph);
+  s = runtime.run(opt, &g_stop);
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  if (!s.is_ok()) {
+    std::fprintf(stderr, "alight run: %s\n", s.message());
+    return 1;
+  }
+  const auto& summary = runtime.summary();
+  if (!json) std::printf("%s", summary.to_table().c_str());
+  // Graph-specific reports (landing site, map accuracy) from stages that have them.
+  const std::string extra_json = collect_run_reports(*graph, json);
+  if (json) {
+    std::string out = summary.to_json();
+    if (!extra_json.empty())
+      out = out.substr(0, out.rfind('}')) + ",\n  \"reports\": " + extra_json + "\n}";
+    std::printf("%s\n", out.c_str());
+  }
+  if (!summary_path.empty()) {
+    std::ofstream f(summary_path);
+    f << summary.to_json() << "\n";
+    if (!f) {
+      std::fprintf(stderr, "alight run: %s: cannot write the summary\n", summary_path.c_str());
+      return 1;
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+ALIGHT_COMMAND("run", "run a dataflow graph (real time or deterministic replay)", run_main);
+
+}  // namespace alight::tools
