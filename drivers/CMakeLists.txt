@@ -4,6 +4,8 @@ file(GLOB _driver_srcs CONFIGURE_DEPENDS
 if(_driver_srcs)
   add_library(alight_drivers STATIC ${_driver_srcs})
   target_link_libraries(alight_drivers PUBLIC alight_headers alight_engine yaml-cpp ${OpenCV_LIBS})
+  # The simulator promises identical bytes on any x86-64: no fused multiply-add contraction.
+  target_compile_options(alight_drivers PRIVATE -ffp-contract=off)
 else()
   add_library(alight_drivers INTERFACE)
   target_link_libraries(alight_drivers INTERFACE alight_headers alight_engine)

@@ -1,0 +1,185 @@
+// DatasetReader (format in include/alight/drivers/dataset.hpp).
+#include <algorithm>
+#include <cinttypes>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "alight/drivers/dataset.hpp"
+#include "csv.hpp"
+
+namespace alight::drivers {
+
+using replay::CsvLine;
+
+Status DatasetReader::open(const std::string& dir, std::unique_ptr<DatasetReader>* out) {
+  auto r = std::unique_ptr<DatasetReader>(new DatasetReader());
+  r->dir_ = dir;
+  ALIGHT_RETURN_IF_ERROR(read_calibration(dir + "/calib.yaml", &r->calib_));
+  for (int s = 0; s < 5; ++s) {
+    const std::string csv = dir + "/" + kDatasetStreams[s] + "/data.csv";
+    std::vector<CsvLine> lines;
+    bool truncated = false;
+    if (!replay::read_csv(csv, &lines, &truncated)) {
+      if (s == 0) return Status::make(StatusCode::kNotFound, "%s: cannot open", csv.c_str());
+      if (s == 1) r->issues_.push_back(csv + ": missing; frames have no right image");
+      continue;
+    }
+    r->has_[s] = true;
+    TimeNs last = -1;
+    for (std::size_t k = 0; k < lines.size(); ++k) {
+      const CsvLine& l = lines[k];
+      Row row;
+      row.line = l.line;
+      std::string why = replay::parse_image_row(l, &row.stamp_ns, &row.file);
+      if (why.empty() && k + 1 == lines.size() && truncated) why = "truncated last row";
+      if (why.empty() && row.stamp_ns <= last)
+        why = row.stamp_ns == last ? "duplicate timestamp" : "timestamp not increasing";
+      if (!why.empty()) {
+        r->issues_.push_back(csv + ":" + std::to_string(l.line) + ": " + why + "; row skipped");
+        continue;
+      }
+      last = row.stamp_ns;
+      r->rows_[s].push_back(std::move(row));
+    }
+  }
+  // Frames are cam0 rows; other streams join by equal timestamp.
+  std::size_t cursor[5] = {};
+  for (std::size_t k = 0; k < r->rows_[0].size(); ++k) {
+    Entry e;
+    e.stamp_ns = r->rows_[0][k].stamp_ns;
+    e.row[0] = static_cast<int>(k);
+    for (int s = 1; s < 5; ++s) {
+      auto& rows = r->rows_[s];
+      while (cursor[s] < rows.size() && rows[cursor[s]].stamp_ns < e.stamp_ns) ++cursor[s];
+      if (cursor[s] < rows.size() && rows[cursor[s]].stamp_ns == e.stamp_ns)
+        e.row[s] = static_cast<int>(cursor[s]);
+    }
+    r->frames_.push_back(e);
+  }
+  const std::string pose_csv = dir + "/pose/data.csv";
+  std::vector<CsvLine> lines;
+  bool truncated = false;
+  if (replay::read_csv(pose_csv, &lines, &truncated)) {
+    for (std::size_t k = 0; k < lines.size(); ++k) {
+      Pose p;
+      std::string why = replay::parse_pose_row(lines[k], &p);
+      if (why.empty() && k + 1 == lines.size() && truncated) why = "truncated last row";
+      if (why.empty() && !r->poses_.empty() && p.stamp_ns <= r->poses_.back().stamp_ns)
+        why = p.stamp_ns == r->poses_.back().stamp_ns ? "duplicate timestamp"
+                                                      : "timestamp not increasing";
+      if (!why.empty()) {
+        r->issues_.push_back(pose_csv + ":" + std::to_string(lines[k].line) + ": " + why +
+                             "; row skipped");
+        continue;
+      }
+      r->poses_.push_back(p);
+    }
+  } else {
+    r->issues_.push_back(pose_csv + ": missing; frames have identity poses");
+  }
+  *out = std::move(r);
+  return Status::ok();
+}
+
+bool DatasetReader::pose_at(TimeNs t, Pose* out) const {
+  if (poses_.empty()) return false;
+  auto it = std::lower_bound(poses_.begin(), poses_.end(), t,
+                             [](const Pose& p, TimeNs v) { return p.stamp_ns < v; });
+  if (it == poses_.end()) {
+    *out = poses_.back();
+  } else if (it->stamp_ns == t || it == poses_.begin()) {
+    *out = *it;
+  } else {
+    const Pose& a = *(it - 1);
+    const Pose& b = *it;
+    const double u =
+        static_cast<double>(t - a.stamp_ns) / static_cast<double>(b.stamp_ns - a.stamp_ns);
+    const Eigen::Quaterniond qa(a.T_W_B.linear()), qb(b.T_W_B.linear());
+    out->T_W_B = Transform::Identity();
+    out->T_W_B.linear() = qa.slerp(u, qb).toRotationMatrix();
+    out->T_W_B.translation() = (1.0 - u) * a.T_W_B.translation() + u * b.T_W_B.translation();
+  }
+  out->stamp_ns = t;
+  return true;
+}
+
+Status DatasetReader::load_image(int s, int row_index, int flags, cv::Mat& out) {
+  const Row& row = rows_[s][row_index];
+  const std::string path = dir_ + "/" + kDatasetStreams[s] + "/data/" + row.file;
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in)
+    return Status::make(StatusCode::kDataLoss, "%s/%s/data.csv:%d: image %s missing", dir_.c_str(),
+                        kDatasetStreams[s], row.line, row.file.c_str());
+  const std::streamsize size = in.tellg();
+  in.seekg(0);
+  file_buffer_.resize(static_cast<std::size_t>(std::max<std::streamsize>(size, 0)));
+  if (size <= 0 || !in.read(reinterpret_cast<char*>(file_buffer_.data()), size))
+    return Status::make(StatusCode::kDataLoss, "%s/%s/data.csv:%d: image %s empty or unreadable",
+                        dir_.c_str(), kDatasetStreams[s], row.line, row.file.c_str());
+  cv::imdecode(file_buffer_, flags, &out);
+  if (out.empty())
+    return Status::make(StatusCode::kDataLoss, "%s/%s/data.csv:%d: image %s corrupt or truncated",
+                        dir_.c_str(), kDatasetStreams[s], row.line, row.file.c_str());
+  return Status::ok();
+}
+
+Status DatasetReader::read(std::size_t i, Frame& out) {
+  if (i >= frames_.size())
+    return Status::make(StatusCode::kOutOfRange, "%s: frame %zu of %zu", dir_.c_str(), i,
+                        frames_.size());
+  const Entry& e = frames_[i];
+  out.seq = i;
+  out.stamp_ns = e.stamp_ns;
+  auto check = [&](int s, const cv::Mat& m, const PinholeCamera& cam, int type) -> Status {
+    if (m.cols != cam.width || m.rows != cam.height || m.type() != type)
+      return Status::make(StatusCode::kDataLoss,
+                          "%s/%s/data.csv:%d: image %s is %dx%d type %d; calib.yaml says %dx%d",
+                          dir_.c_str(), kDatasetStreams[s], rows_[s][e.row[s]].line,
+                          rows_[s][e.row[s]].file.c_str(), m.cols, m.rows, m.type(), cam.width,
+                          cam.height);
+    return Status::ok();
+  };
+  ALIGHT_RETURN_IF_ERROR(load_image(0, e.row[0], cv::IMREAD_GRAYSCALE, out.left));
+  ALIGHT_RETURN_IF_ERROR(check(0, out.left, calib_.left, CV_8UC1));
+  if (e.row[1] >= 0) {
+    ALIGHT_RETURN_IF_ERROR(load_image(1, e.row[1], cv::IMREAD_GRAYSCALE, out.right));
+    ALIGHT_RETURN_IF_ERROR(check(1, out.right, calib_.right, CV_8UC1));
+  } else {
+    out.right.release();
+  }
+  if (e.row[2] >= 0) {
+    ALIGHT_RETURN_IF_ERROR(load_image(2, e.row[2], cv::IMREAD_COLOR, out.rgb));
+    ALIGHT_RETURN_IF_ERROR(check(2, out.rgb, calib_.rgb, CV_8UC3));
+  } else {
+    out.rgb.release();
+  }
+  if (e.row[3] >= 0) {
+    const bool tiff =
+        rows_[3][e.row[3]].file.ends_with(".tiff") || rows_[3][e.row[3]].file.ends_with(".tif");
+    if (tiff) {
+      ALIGHT_RETURN_IF_ERROR(load_image(3, e.row[3], cv::IMREAD_UNCHANGED, out.depth));
+    } else {
+      ALIGHT_RETURN_IF_ERROR(load_image(3, e.row[3], cv::IMREAD_UNCHANGED, depth_u16_));
+      if (depth_u16_.type() != CV_16UC1)
+        return Status::make(StatusCode::kDataLoss, "%s/depth/data.csv:%d: %s is not 16-bit",
+                            dir_.c_str(), rows_[3][e.row[3]].line, rows_[3][e.row[3]].file.c_str());
+      depth_u16_.convertTo(out.depth, CV_32FC1, 0.001);
+    }
+    ALIGHT_RETURN_IF_ERROR(check(3, out.depth, calib_.left, CV_32FC1));
+  } else {
+    out.depth.release();
+  }
+  if (e.row[4] >= 0) {
+    ALIGHT_RETURN_IF_ERROR(load_image(4, e.row[4], cv::IMREAD_GRAYSCALE, out.labels));
+    ALIGHT_RETURN_IF_ERROR(check(4, out.labels, calib_.rgb, CV_8UC1));
+  } else {
+    out.labels.release();
+  }
+  if (!pose_at(e.stamp_ns, &out.pose)) {
+    out.pose.stamp_ns = e.stamp_ns;
+    out.pose.T_W_B = Transform::Identity();
+  }
+  return Status::ok();
+}
+
+}  // namespace alight::drivers

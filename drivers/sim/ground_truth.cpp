@@ -1,0 +1,182 @@
+// The ground-truth landing map (format in include/alight/drivers/simulator.hpp).
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "alight/drivers/simulator.hpp"
+#include "world.hpp"
+
+namespace alight::drivers {
+
+bool GroundTruthMap::is_safe_at(double x, double y) const {
+  const int ix = static_cast<int>(std::floor(x / cell_m)) - ix0;
+  const int iy = static_cast<int>(std::floor(y / cell_m)) - iy0;
+  if (ix < 0 || iy < 0 || ix >= cols || iy >= rows) return false;
+  return safe[static_cast<std::size_t>(rows - 1 - iy) * cols + ix] != 0;
+}
+
+std::size_t GroundTruthMap::count_safe() const {
+  return static_cast<std::size_t>(std::count(safe.begin(), safe.end(), std::uint8_t{1}));
+}
+
+GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg,
+                                       double max_roughness_m) const {
+  const sim::World& w = *world_;
+  GroundTruthMap m;
+  m.cell_m = cell_m;
+  m.max_slope_deg = max_slope_deg;
+  m.max_roughness_m = max_roughness_m;
+  const double wx0 = w.x0(), wy0 = w.y0();
+  const double wx1 = wx0 + (w.nx() - 1) * w.cell_m(), wy1 = wy0 + (w.ny() - 1) * w.cell_m();
+  m.ix0 = static_cast<int>(std::floor(wx0 / cell_m + 1e-9));
+  m.iy0 = static_cast<int>(std::floor(wy0 / cell_m + 1e-9));
+  m.cols = static_cast<int>(std::ceil(wx1 / cell_m - 1e-9)) - m.ix0;
+  m.rows = static_cast<int>(std::ceil(wy1 / cell_m - 1e-9)) - m.iy0;
+  m.safe.assign(static_cast<std::size_t>(m.cols) * m.rows, 0);
+  m.cls.assign(m.safe.size(), static_cast<std::uint8_t>(SemanticClass::kUnknown));
+  const double tan_max = std::tan(max_slope_deg * 3.14159265358979323846 / 180.0);
+  const double c = w.cell_m();
+  for (int r = 0; r < m.rows; ++r) {
+    const int iy = m.iy0 + m.rows - 1 - r;
+    // Height-map vertices whose y lies in [iy * cell, (iy + 1) * cell], boundaries included.
+    const int j0 = std::max(0, static_cast<int>(std::ceil((iy * cell_m - wy0) / c - 1e-6)));
+    const int j1 =
+        std::min(w.ny() - 1, static_cast<int>(std::floor(((iy + 1) * cell_m - wy0) / c + 1e-6)));
+    for (int col = 0; col < m.cols; ++col) {
+      const int ix = m.ix0 + col;
+      const int i0 = std::max(0, static_cast<int>(std::ceil((ix * cell_m - wx0) / c - 1e-6)));
+      const int i1 =
+          std::min(w.nx() - 1, static_cast<int>(std::floor(((ix + 1) * cell_m - wx0) / c + 1e-6)));
+      if (i1 < i0 || j1 < j0) continue;
+      bool classes_ok = true;
+      int counts[kNumSemanticClasses] = {};
+      // Least-squares plane z = a x + b y + d over the samples, in centred coordinates.
+      double sxx = 0, sxy = 0, syy = 0, sxz = 0, syz = 0, sz = 0, n = 0, mx = 0, my = 0;
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) {
+          mx += i;
+          my += j;
+          n += 1;
+        }
+      mx /= n;
+      my /= n;
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) {
+          const SemanticClass k = w.cls(i, j);
+          if (static_cast<int>(k) < kNumSemanticClasses) ++counts[static_cast<int>(k)];
+          if (!is_safe_class(k) || w.obstacle(i, j)) classes_ok = false;
+          const double x = (i - mx) * c, y = (j - my) * c, z = w.height(i, j);
+          sxx += x * x;
+          sxy += x * y;
+          syy += y * y;
+          sxz += x * z;
+          syz += y * z;
+          sz += z;
+        }
+      const double det = sxx * syy - sxy * sxy;
+      double a = 0, b = 0;
+      if (det > 1e-18) {
+        a = (sxz * syy - syz * sxy) / det;
+        b = (syz * sxx - sxz * sxy) / det;
+      }
+      const double d = sz / n;
+      double rough = 0;
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) {
+          const double x = (i - mx) * c, y = (j - my) * c;
+          rough = std::max(rough, std::abs(w.height(i, j) - (a * x + b * y + d)));
+        }
+      const bool slope_ok = std::sqrt(a * a + b * b) <= tan_max;
+      const std::size_t idx = static_cast<std::size_t>(r) * m.cols + col;
+      m.safe[idx] = (classes_ok && slope_ok && rough <= max_roughness_m) ? 1 : 0;
+      m.cls[idx] = static_cast<std::uint8_t>(
+          std::max_element(counts, counts + kNumSemanticClasses) - counts);
+    }
+  }
+  return m;
+}
+
+Status write_ground_truth(const GroundTruthMap& m, const std::string& dir) {
+  cv::Mat safe(m.rows, m.cols, CV_8UC1), cls(m.rows, m.cols, CV_8UC1);
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c) {
+      safe.at<std::uint8_t>(r, c) = m.safe[static_cast<std::size_t>(r) * m.cols + c] ? 255 : 0;
+      cls.at<std::uint8_t>(r, c) = m.cls[static_cast<std::size_t>(r) * m.cols + c];
+    }
+  if (!cv::imwrite(dir + "/map.png", safe) || !cv::imwrite(dir + "/classes.png", cls))
+    return Status::make(StatusCode::kNotFound, "%s: cannot write map.png", dir.c_str());
+  YAML::Emitter e;
+  e << YAML::BeginMap;
+  e << YAML::Comment("alight ground-truth landing map; format in docs/simulator.md");
+  e << YAML::Key << "image" << YAML::Value << "map.png";
+  e << YAML::Key << "classes_image" << YAML::Value << "classes.png";
+  e << YAML::Key << "encoding" << YAML::Value << "255 safe, 0 unsafe; row 0 = largest y";
+  e << YAML::Key << "cell_m" << YAML::Value << m.cell_m;
+  e << YAML::Key << "ix0" << YAML::Value << m.ix0;
+  e << YAML::Key << "iy0" << YAML::Value << m.iy0;
+  e << YAML::Key << "cols" << YAML::Value << m.cols;
+  e << YAML::Key << "rows" << YAML::Value << m.rows;
+  e << YAML::Key << "origin_m" << YAML::Value << YAML::Flow << YAML::BeginSeq << m.ix0 * m.cell_m
+    << m.iy0 * m.cell_m << YAML::EndSeq;
+  e << YAML::Key << "max_slope_deg" << YAML::Value << m.max_slope_deg;
+  e << YAML::Key << "max_roughness_m" << YAML::Value << m.max_roughness_m;
+  e << YAML::Key << "safe_cells" << YAML::Value << m.count_safe();
+  e << YAML::Key << "unsafe_cells" << YAML::Value << m.safe.size() - m.count_safe();
+  e << YAML::EndMap;
+  std::ofstream out(dir + "/map.yaml");
+  out << e.c_str() << "\n";
+  if (!out) return Status::make(StatusCode::kNotFound, "%s/map.yaml: cannot write", dir.c_str());
+  return Status::ok();
+}
+
+Status read_ground_truth(const std::string& dir, GroundTruthMap* out) {
+  const std::string yaml_path = dir + "/map.yaml";
+  YAML::Node y;
+  try {
+    y = YAML::LoadFile(yaml_path);
+  } catch (const YAML::BadFile&) {
+    return Status::make(StatusCode::kNotFound, "%s: cannot open", yaml_path.c_str());
+  } catch (const YAML::Exception& e) {
+    return Status::make(StatusCode::kInvalidArgument, "%s:%d: %s", yaml_path.c_str(),
+                        e.mark.line + 1, e.msg.c_str());
+  }
+  GroundTruthMap m;
+  const char* keys[] = {"cell_m", "ix0", "iy0", "cols", "rows"};
+  for (const char* k : keys)
+    if (!y[k] || !y[k].IsScalar())
+      return Status::make(StatusCode::kInvalidArgument, "%s:%d: %s: missing", yaml_path.c_str(),
+                          y.Mark().line + 1, k);
+  try {
+    m.cell_m = y["cell_m"].as<double>();
+    m.ix0 = y["ix0"].as<int>();
+    m.iy0 = y["iy0"].as<int>();
+    m.cols = y["cols"].as<int>();
+    m.rows = y["rows"].as<int>();
+    if (y["max_slope_deg"]) m.max_slope_deg = y["max_slope_deg"].as<double>();
+    if (y["max_roughness_m"]) m.max_roughness_m = y["max_roughness_m"].as<double>();
+  } catch (const YAML::Exception& e) {
+    return Status::make(StatusCode::kInvalidArgument, "%s:%d: %s", yaml_path.c_str(),
+                        e.mark.line + 1, e.msg.c_str());
+  }
+  const cv::Mat safe = cv::imread(dir + "/map.png", cv::IMREAD_UNCHANGED);
+  if (safe.empty() || safe.type() != CV_8UC1)
+    return Status::make(StatusCode::kDataLoss, "%s/map.png: missing or not 8-bit grey",
+                        dir.c_str());
+  if (safe.cols != m.cols || safe.rows != m.rows)
+    return Status::make(StatusCode::kDataLoss, "%s/map.png: %dx%d, map.yaml says %dx%d",
+                        dir.c_str(), safe.cols, safe.rows, m.cols, m.rows);
+  m.safe.resize(static_cast<std::size_t>(m.cols) * m.rows);
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c)
+      m.safe[static_cast<std::size_t>(r) * m.cols + c] = safe.at<std::uint8_t>(r, c) ? 1 : 0;
+  const cv::Mat cls = cv::imread(dir + "/classes.png", cv::IMREAD_UNCHANGED);
+  if (!cls.empty() && cls.cols == m.cols && cls.rows == m.rows && cls.type() == CV_8UC1)
+    m.cls.assign(cls.begin<std::uint8_t>(), cls.end<std::uint8_t>());
+  *out = std::move(m);
+  return Status::ok();
+}
+
+}  // namespace alight::drivers

@@ -1,0 +1,219 @@
+// The height-map ray caster: a coarse DDA over 16 x 16-cell blocks that skips blocks the ray
+// passes above, then a fine DDA over cells with a sign test of (ray z - bilinear height) at
+// each cell boundary. The crossing is found by linear interpolation, which is exact on
+// planes. Float arithmetic only (+ - * /), so results are bit-identical across x86-64.
+#include <algorithm>
+
+#include "world.hpp"
+
+namespace alight::drivers::sim {
+namespace {
+
+constexpr float kInf = 3.0e38f;
+
+inline int floor_int(float v) {
+  const int i = static_cast<int>(v);
+  return (v < static_cast<float>(i)) ? i - 1 : i;
+}
+
+inline float clamp01(float v) {
+  return v < 0.f ? 0.f : (v > 1.f ? 1.f : v);
+}
+
+struct Axis {
+  int step = 0;
+  float t_next = kInf, t_delta = kInf;
+  // inv_dir = 1 / dir (kInf when dir == 0), precomputed once per ray.
+  void init(float origin, float dir, float inv_dir, float t, int cell) {
+    if (dir > 0.f) {
+      step = 1;
+      t_delta = inv_dir;
+      t_next = (static_cast<float>(cell + 1) - origin) * inv_dir;
+    } else if (dir < 0.f) {
+      step = -1;
+      t_delta = -inv_dir;
+      t_next = (static_cast<float>(cell) - origin) * inv_dir;
+    } else {
+      step = 0;
+      t_next = kInf;
+      t_delta = kInf;
+    }
+    if (t_next < t) t_next = t;
+  }
+};
+
+}  // namespace
+
+bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, Hit* hit) const {
+  const float gx = (ox - x0f_) * inv_cell_, gy = (oy - y0f_) * inv_cell_;
+  const float gdx = dx * inv_cell_, gdy = dy * inv_cell_;
+  const float inv_gdx = gdx != 0.f ? 1.f / gdx : kInf;
+  const float inv_gdy = gdy != 0.f ? 1.f / gdy : kInf;
+  const float inv_dz = dz != 0.f ? 1.f / dz : kInf;
+  float t0 = 1e-4f, t1 = kInf;
+  auto slab = [&](float o, float d, float inv_d, float lo, float hi) {
+    if (d == 0.f) return o >= lo && o <= hi;
+    float ta = (lo - o) * inv_d, tb = (hi - o) * inv_d;
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    return t0 <= t1;
+  };
+  const float gmax_x = static_cast<float>(nx_ - 1), gmax_y = static_cast<float>(ny_ - 1);
+  if (!slab(gx, gdx, inv_gdx, 0.f, gmax_x) || !slab(gy, gdy, inv_gdy, 0.f, gmax_y) ||
+      !slab(oz, dz, inv_dz, zmin_, zmax_ + 1e-4f))
+    return false;
+
+  const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
+  constexpr float kInvBlock = 1.0f / kBlock;
+  const float bgx = gx * kInvBlock, bgy = gy * kInvBlock;
+  const float bdx = gdx * kInvBlock, bdy = gdy * kInvBlock;
+  int bi = std::clamp(floor_int(bgx + t0 * bdx), 0, bnx_ - 1);
+  int bj = std::clamp(floor_int(bgy + t0 * bdy), 0, bny_ - 1);
+  Axis bax, bay;
+  bax.init(bgx, bdx, inv_gdx * kBlock, t0, bi);
+  bay.init(bgy, bdy, inv_gdy * kBlock, t0, bj);
+  float ta = t0;
+  while (ta < t1) {
+    const float tb = std::min(std::min(bax.t_next, bay.t_next), t1);
+    const float bmax = block_max_[static_cast<std::size_t>(bj) * bnx_ + bi];
+    const float za = oz + ta * dz, zb = oz + tb * dz;
+    if (std::min(za, zb) <= bmax) {
+      float ts = ta;
+      if (dz < 0.f && za > bmax) ts = (bmax - oz) * inv_dz;
+      // Fine march through this block's cells from ts to tb.
+      const int ci0 = bi * kBlock, ci1 = std::min(ci0 + kBlock, ncx) - 1;
+      const int cj0 = bj * kBlock, cj1 = std::min(cj0 + kBlock, ncy) - 1;
+      int i = std::clamp(floor_int(gx + ts * gdx), ci0, ci1);
+      int j = std::clamp(floor_int(gy + ts * gdy), cj0, cj1);
+      Axis ax, ay;
+      ax.init(gx, gdx, inv_gdx, ts, i);
+      ay.init(gy, gdy, inv_gdy, ts, j);
+      float sa = ts, fa = 0.f;
+      bool have_fa = false;
+      for (;;) {
+        const float sb = std::min(std::min(ax.t_next, ay.t_next), tb);
+        const float cmax = cell_max_[static_cast<std::size_t>(j) * ncx + i];
+        const float zsa = oz + sa * dz, zsb = oz + sb * dz;
+        if (std::min(zsa, zsb) <= cmax) {
+          const float* h0 = &h_[static_cast<std::size_t>(j) * nx_ + i];
+          const float* h1 = h0 + nx_;
+          const float h00 = h0[0], h10 = h0[1], h01 = h1[0], h11 = h1[1];
+          const float fi = static_cast<float>(i), fj = static_cast<float>(j);
+          auto f_at = [&](float s, float z, float* px, float* py) {
+            const float u = clamp01(gx + s * gdx - fi), v = clamp01(gy + s * gdy - fj);
+            *px = u;
+            *py = v;
+            const float a = h00 + (h10 - h00) * u, b = h01 + (h11 - h01) * u;
+            return z - (a + (b - a) * v);
+          };
+          float ua, va, ub, vb;
+          if (!have_fa) fa = f_at(sa, zsa, &ua, &va);
+          const float fb = f_at(sb, zsb, &ub, &vb);
+          if (fa <= 0.f || fb <= 0.f) {
+            const float w = fa <= 0.f ? 0.f : fa / (fa - fb);
+            const float t = sa + (sb - sa) * w;
+            hit->t = t;
+            hit->x = ox + t * dx;
+            hit->y = oy + t * dy;
+            hit->z = oz + t * dz;
+            hit->i = i;
+            hit->j = j;
+            hit->fx = clamp01(gx + t * gdx - fi);
+            hit->fy = clamp01(gy + t * gdy - fj);
+            return true;
+          }
+          fa = fb;
+          have_fa = true;
+        } else {
+          have_fa = false;
+        }
+        if (sb >= tb) break;
+        if (ax.t_next <= ay.t_next) {
+          i += ax.step;
+          ax.t_next += ax.t_delta;
+          if (i < ci0 || i > ci1) break;
+        } else {
+          j += ay.step;
+          ay.t_next += ay.t_delta;
+          if (j < cj0 || j > cj1) break;
+        }
+        sa = sb;
+      }
+    }
+    if (tb >= t1) break;
+    if (bax.t_next <= bay.t_next) {
+      bi += bax.step;
+      bax.t_next += bax.t_delta;
+      if (bi < 0 || bi >= bnx_) break;
+    } else {
+      bj += bay.step;
+      bay.t_next += bay.t_delta;
+      if (bj < 0 || bj >= bny_) break;
+    }
+    ta = tb;
+  }
+  return false;
+}
+
+namespace {
+// The vertex that labels a hit: on steep cells (a face of an obstacle) the highest corner,
+// elsewhere the nearest one.
+inline int label_vertex(const float* h, int v00, int nx, float fx, float fy, float cell,
+                        bool* steep) {
+  const int v[4] = {v00, v00 + 1, v00 + nx, v00 + nx + 1};
+  float hmax = h[v[0]], hmin = h[v[0]];
+  int kmax = 0;
+  for (int k = 1; k < 4; ++k) {
+    if (h[v[k]] > hmax) {
+      hmax = h[v[k]];
+      kmax = k;
+    }
+    hmin = std::min(hmin, h[v[k]]);
+  }
+  *steep = hmax - hmin > cell;
+  if (*steep) return v[kmax];
+  return v[(fx >= 0.5f ? 1 : 0) + (fy >= 0.5f ? 2 : 0)];
+}
+}  // namespace
+
+void World::shade_grey(Hit* hit) const {
+  const int v00 = hit->j * nx_ + hit->i;
+  hit->vertex = label_vertex(h_.data(), v00, nx_, hit->fx, hit->fy, cell_, &hit->steep);
+  if (hit->steep) {
+    hit->grey = grey_[hit->vertex];
+    return;
+  }
+  const float fx = hit->fx, fy = hit->fy;
+  const std::uint8_t* g0 = &grey_[v00];
+  const std::uint8_t* g1 = g0 + nx_;
+  const float a = g0[0] + (static_cast<float>(g0[1]) - g0[0]) * fx;
+  const float b = g1[0] + (static_cast<float>(g1[1]) - g1[0]) * fx;
+  hit->grey = a + (b - a) * fy;
+}
+
+void World::shade_rgb(Hit* hit) const {
+  const int v00 = hit->j * nx_ + hit->i;
+  hit->vertex = label_vertex(h_.data(), v00, nx_, hit->fx, hit->fy, cell_, &hit->steep);
+  if (hit->steep) {
+    const std::uint8_t* p = &rgb_[3 * static_cast<std::size_t>(hit->vertex)];
+    hit->r = p[0];
+    hit->g = p[1];
+    hit->b = p[2];
+    return;
+  }
+  const float fx = hit->fx, fy = hit->fy;
+  const std::uint8_t* p0 = &rgb_[3 * static_cast<std::size_t>(v00)];
+  const std::uint8_t* p1 = p0 + 3 * static_cast<std::size_t>(nx_);
+  float out[3];
+  for (int c = 0; c < 3; ++c) {
+    const float a = p0[c] + (static_cast<float>(p0[3 + c]) - p0[c]) * fx;
+    const float b = p1[c] + (static_cast<float>(p1[3 + c]) - p1[c]) * fx;
+    out[c] = a + (b - a) * fy;
+  }
+  hit->r = out[0];
+  hit->g = out[1];
+  hit->b = out[2];
+}
+
+}  // namespace alight::drivers::sim

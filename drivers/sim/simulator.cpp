@@ -1,0 +1,365 @@
+// Simulator: trajectory, odometry noise, rig and per-frame rendering (see simulator.hpp).
+#include "alight/drivers/simulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/core.hpp>
+
+#include "noise.hpp"
+#include "world.hpp"
+
+namespace alight::drivers {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDegToRad = kPi / 180.0;
+constexpr TimeNs kStartNs = kNsPerSec;  // first pose at t = 1 s: timestamps never 0
+
+Eigen::Matrix3d rpy_to_matrix(double roll, double pitch, double yaw) {
+  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+// The flight as a polyline at constant altitude (or the waypoints' own heights).
+std::vector<Eigen::Vector3d> path_polyline(const PathSpec& p) {
+  std::vector<Eigen::Vector3d> pts;
+  switch (p.type) {
+    case PathType::kFigure8: {
+      const int per_lap = 720, laps = std::max(1, p.laps);
+      for (int k = 0; k <= per_lap * laps; ++k) {
+        const double th = 2.0 * kPi * k / per_lap;
+        pts.emplace_back(p.center[0] + 0.5 * p.size[0] * std::sin(th),
+                         p.center[1] + 0.5 * p.size[1] * std::sin(2.0 * th), p.altitude_m);
+      }
+      break;
+    }
+    case PathType::kLawnmower: {
+      const double x0 = p.center[0] - 0.5 * p.size[0], x1 = p.center[0] + 0.5 * p.size[0];
+      const double y0 = p.center[1] - 0.5 * p.size[1];
+      const int lines = std::max(1, static_cast<int>(p.size[1] / std::max(0.1, p.spacing_m)) + 1);
+      for (int l = 0; l < lines; ++l) {
+        const double y = y0 + l * p.size[1] / std::max(1, lines - 1);
+        const bool fwd = (l % 2) == 0;
+        pts.emplace_back(fwd ? x0 : x1, y, p.altitude_m);
+        pts.emplace_back(fwd ? x1 : x0, y, p.altitude_m);
+      }
+      break;
+    }
+    case PathType::kWaypoints:
+      for (const auto& w : p.points) pts.emplace_back(w[0], w[1], w[2]);
+      break;
+  }
+  return pts;
+}
+
+}  // namespace
+
+Simulator::Simulator() = default;
+Simulator::~Simulator() = default;
+
+RigCalibration make_calibration(const CameraRigSpec& r) {
+  RigCalibration c;
+  c.left.width = c.right.width = r.width;
+  c.left.height = c.right.height = r.height;
+  c.left.fx = c.right.fx = r.fx;
+  c.left.fy = c.right.fy = r.fy;
+  c.left.cx = c.right.cx = r.cx;
+  c.left.cy = c.right.cy = r.cy;
+  c.rgb.width = r.rgb_width;
+  c.rgb.height = r.rgb_height;
+  c.rgb.fx = r.rgb_fx;
+  c.rgb.fy = r.rgb_fy;
+  c.rgb.cx = r.rgb_cx;
+  c.rgb.cy = r.rgb_cy;
+  c.baseline_m = r.baseline_m;
+  c.T_RGB_S = Transform::Identity();
+  c.T_RGB_S.linear() = rpy_to_matrix(r.rgb_rpy_deg[0] * kDegToRad, r.rgb_rpy_deg[1] * kDegToRad,
+                                     r.rgb_rpy_deg[2] * kDegToRad);
+  c.T_RGB_S.translation() =
+      Eigen::Vector3d(r.rgb_translation_m[0], r.rgb_translation_m[1], r.rgb_translation_m[2]);
+  // Body: x forward, y left, z up. Camera pitched down by pitch_deg from looking forward;
+  // image x points to the body's right.
+  const double th = r.pitch_deg * kDegToRad;
+  Eigen::Matrix3d R_B_S;
+  R_B_S.col(0) = Eigen::Vector3d(0, -1, 0);
+  R_B_S.col(2) = Eigen::Vector3d(std::cos(th), 0, -std::sin(th));
+  R_B_S.col(1) = R_B_S.col(2).cross(R_B_S.col(0));
+  c.T_B_S = Transform::Identity();
+  c.T_B_S.linear() = R_B_S;
+  c.T_B_S.translation() = Eigen::Vector3d(r.offset_m[0], r.offset_m[1], r.offset_m[2]);
+  return c;
+}
+
+Status Simulator::create(const Scenario& scenario, std::unique_ptr<Simulator>* out) {
+  const CameraRigSpec& r = scenario.rig;
+  if (r.width < 8 || r.height < 8 || r.width > 8192 || r.height > 8192 || r.rgb_width < 8 ||
+      r.rgb_height < 8 || r.rgb_width > 8192 || r.rgb_height > 8192)
+    return Status(StatusCode::kOutOfRange, "rig: image sizes must be in [8, 8192]");
+  if (!(r.fx > 0 && r.fy > 0 && r.rgb_fx > 0 && r.rgb_fy > 0 && r.baseline_m > 0))
+    return Status(StatusCode::kOutOfRange, "rig: focal lengths and baseline_m must be > 0");
+  const PathSpec& p = scenario.path;
+  if (!(p.speed_mps > 0 && p.camera_rate_hz > 0 && p.pose_rate_hz >= p.camera_rate_hz &&
+        p.pose_rate_hz <= 10000))
+    return Status(StatusCode::kOutOfRange,
+                  "path: need speed_mps > 0, 0 < camera_rate_hz <= pose_rate_hz <= 10000");
+  auto sim = std::unique_ptr<Simulator>(new Simulator());
+  sim->scenario_ = scenario;
+  sim->calib_ = make_calibration(r);
+  sim->world_ = std::make_unique<sim::World>();
+  ALIGHT_RETURN_IF_ERROR(sim->world_->build(scenario));
+
+  // Poses at pose_rate_hz along the polyline at constant speed.
+  const std::vector<Eigen::Vector3d> pts = path_polyline(p);
+  if (pts.empty()) return Status(StatusCode::kInvalidArgument, "path: no waypoints");
+  std::vector<double> arc(pts.size(), 0.0);
+  for (std::size_t k = 1; k < pts.size(); ++k) arc[k] = arc[k - 1] + (pts[k] - pts[k - 1]).norm();
+  const double duration_s = arc.back() / p.speed_mps;
+  const TimeNs pose_period_ns = static_cast<TimeNs>(std::llround(1e9 / p.pose_rate_hz));
+  const std::size_t num_poses = static_cast<std::size_t>(duration_s * p.pose_rate_hz) + 1;
+  if (num_poses > 10'000'000)
+    return Status(StatusCode::kOutOfRange, "path: longer than 10 million poses");
+  sim->truth_.resize(num_poses);
+  sim->odometry_.resize(num_poses);
+  std::size_t seg = 0;
+  sim::Rng rng(sim::mix64(scenario.seed + 0x0d0ULL));
+  const OdometryNoise& on = scenario.odometry;
+  const double dt = 1.0 / p.pose_rate_hz, sqrt_dt = std::sqrt(dt);
+  Eigen::Vector3d drift = Eigen::Vector3d::Zero();
+  double yaw_drift = 0.0;
+  double last_yaw = p.yaw_deg * kDegToRad;
+  for (std::size_t k = 0; k < num_poses; ++k) {
+    const double s = std::min(arc.back(), k * dt * p.speed_mps);
+    while (seg + 2 < pts.size() && arc[seg + 1] < s) ++seg;
+    const double len = std::max(1e-12, arc[seg + 1 < pts.size() ? seg + 1 : seg] - arc[seg]);
+    const Eigen::Vector3d a = pts[seg], b = pts[std::min(seg + 1, pts.size() - 1)];
+    const double u = std::clamp((s - arc[seg]) / len, 0.0, 1.0);
+    const Eigen::Vector3d pos = a + u * (b - a);
+    double yaw = p.yaw_deg * kDegToRad;
+    if (p.yaw_follow && (b - a).head<2>().norm() > 1e-9) {
+      yaw = std::atan2(b.y() - a.y(), b.x() - a.x());
+      last_yaw = yaw;
+    } else if (p.yaw_follow) {
+      yaw = last_yaw;
+    }
+    Pose& t = sim->truth_[k];
+    t.stamp_ns = kStartNs + static_cast<TimeNs>(k) * pose_period_ns;
+    t.T_W_B = Transform::Identity();
+    t.T_W_B.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    t.T_W_B.translation() = pos;
+    // Odometry: random-walk drift plus white noise; the truth renders the images.
+    for (int c = 0; c < 3; ++c) drift[c] += on.drift_m_per_sqrt_s * sqrt_dt * rng.normal();
+    yaw_drift += on.yaw_drift_deg_per_s * kDegToRad * sqrt_dt * rng.normal();
+    Eigen::Vector3d white(rng.normal(), rng.normal(), rng.normal());
+    const double yaw_white = on.yaw_noise_deg * kDegToRad * rng.normal();
+    Pose& o = sim->odometry_[k];
+    o.stamp_ns = t.stamp_ns;
+    o.T_W_B = Transform::Identity();
+    o.T_W_B.linear() =
+        Eigen::AngleAxisd(yaw + yaw_drift + yaw_white, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    o.T_W_B.translation() = pos + drift + on.position_noise_m * white;
+  }
+  // Frames at camera_rate_hz, each snapped to the nearest pose.
+  const double ratio = p.pose_rate_hz / p.camera_rate_hz;
+  for (std::size_t f = 0;; ++f) {
+    const std::size_t k = static_cast<std::size_t>(std::llround(f * ratio));
+    if (k >= num_poses) break;
+    sim->frame_pose_index_.push_back(k);
+    sim->frame_stamps_ns_.push_back(sim->truth_[k].stamp_ns);
+  }
+  // Ray tables: direction of each pixel centre in the camera frame, z = 1.
+  auto rays = [](const PinholeCamera& cam, std::vector<float>* out) {
+    out->resize(static_cast<std::size_t>(cam.width) * cam.height * 2);
+    std::size_t n = 0;
+    for (int v = 0; v < cam.height; ++v)
+      for (int u = 0; u < cam.width; ++u) {
+        (*out)[n++] = static_cast<float>((u - cam.cx) / cam.fx);
+        (*out)[n++] = static_cast<float>((v - cam.cy) / cam.fy);
+      }
+  };
+  rays(sim->calib_.left, &sim->rays_left_);
+  rays(sim->calib_.rgb, &sim->rays_rgb_);
+  *out = std::move(sim);
+  return Status::ok();
+}
+
+Pose Simulator::true_pose(std::size_t i) const {
+  return truth_[frame_pose_index_[i]];
+}
+Pose Simulator::odometry_pose(std::size_t i) const {
+  return odometry_[frame_pose_index_[i]];
+}
+
+double Simulator::height_at(double x, double y) const {
+  return world_->height_bilinear(x, y);
+}
+
+SemanticClass Simulator::class_at(double x, double y) const {
+  const int i = std::clamp(static_cast<int>(std::lround((x - world_->x0()) / world_->cell_m())), 0,
+                           world_->nx() - 1);
+  const int j = std::clamp(static_cast<int>(std::lround((y - world_->y0()) / world_->cell_m())), 0,
+                           world_->ny() - 1);
+  return world_->cls(i, j);
+}
+
+Status Simulator::render(std::size_t index, Frame& out) const {
+  if (index >= num_frames())
+    return Status::make(StatusCode::kOutOfRange, "simulator: frame %zu of %zu", index,
+                        num_frames());
+  render_at(truth_[frame_pose_index_[index]].T_W_B, index, frame_stamps_ns_[index], out);
+  out.pose = odometry_[frame_pose_index_[index]];
+  return Status::ok();
+}
+
+namespace {
+
+struct CameraPose {
+  float R[9];
+  float o[3];
+};
+
+CameraPose to_camera_pose(const Transform& T_W_C) {
+  CameraPose c;
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) c.R[3 * r + k] = static_cast<float>(T_W_C.linear()(r, k));
+    c.o[r] = static_cast<float>(T_W_C.translation()[r]);
+  }
+  return c;
+}
+
+// Fine surface detail evaluated per pixel in world coordinates: stereo needs texture at the
+// scale of a few pixels. z enters the coordinates so that vertical faces are textured too.
+inline float detail(const sim::Hit& h, std::uint32_t seed) {
+  const float n = sim::value_noise(h.x * 60.f + h.z * 37.f, h.y * 60.f - h.z * 41.f, seed);
+  return 0.78f + 0.44f * n;
+}
+
+inline std::uint8_t to_u8(float v) {
+  return static_cast<std::uint8_t>(v <= 0.f ? 0.f : (v >= 255.f ? 255.f : v + 0.5f));
+}
+
+inline float sensor_noise(int u, int v, std::uint32_t seed, float amplitude) {
+  const std::uint32_t h = sim::hash2(u, v, seed);
+  return amplitude * (static_cast<float>(h >> 24) * (2.0f / 255.0f) - 1.0f);
+}
+
+// What a ray sees when it leaves the height map: ceiling, far ground or sky.
+inline SemanticClass background(const Scenario& s, float oz, float dx, float dy, float dz, float ox,
+                                float oy, float* t_out, float* grey, float rgb[3]) {
+  if (s.world.indoor && dz > 0.f) {
+    const float t = (static_cast<float>(s.world.ceiling_m) - oz) / dz;
+    const float x = ox + t * dx, y = oy + t * dy;
+    const float fx = x * 0.25f - static_cast<float>(sim::floor_to_int(x * 0.25f));
+    const float fy = y * (1.f / 3.f) - static_cast<float>(sim::floor_to_int(y * (1.f / 3.f)));
+    *t_out = t;
+    if (fx > 0.4f && fx < 0.6f && fy > 0.3f && fy < 0.7f) {
+      *grey = 250.f;
+      rgb[0] = rgb[1] = 250.f;
+      rgb[2] = 240.f;
+      return SemanticClass::kLight;
+    }
+    const float n = 140.f + 60.f * sim::value_noise(x * 8.f, y * 8.f, 71u);
+    *grey = n;
+    rgb[0] = rgb[1] = rgb[2] = n;
+    return SemanticClass::kBuildings;
+  }
+  if (dz < 0.f) {
+    const float t = -oz / dz;
+    const float x = ox + t * dx, y = oy + t * dy;
+    const float n = sim::fbm(x * 0.5f, y * 0.5f, 2, 93u);
+    *t_out = t;
+    rgb[0] = 70.f + 60.f * n;
+    rgb[1] = 85.f + 60.f * n;
+    rgb[2] = 55.f + 40.f * n;
+    *grey = 0.299f * rgb[0] + 0.587f * rgb[1] + 0.114f * rgb[2];
+    return SemanticClass::kBackground;
+  }
+  const float len2 = dx * dx + dy * dy + dz * dz;
+  const float up = dz * dz / len2;  // sin^2 of elevation
+  *t_out = 0.f;
+  rgb[0] = 150.f + 60.f * up;
+  rgb[1] = 180.f + 40.f * up;
+  rgb[2] = 225.f + 20.f * up;
+  *grey = 0.299f * rgb[0] + 0.587f * rgb[1] + 0.114f * rgb[2];
+  return SemanticClass::kSky;
+}
+
+}  // namespace
+
+void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stamp_ns,
+                          Frame& out) const {
+  const RigCalibration& c = calib_;
+  out.seq = seq;
+  out.stamp_ns = stamp_ns;
+  out.left.create(c.left.height, c.left.width, CV_8UC1);
+  out.right.create(c.right.height, c.right.width, CV_8UC1);
+  out.depth.create(c.left.height, c.left.width, CV_32FC1);
+  out.rgb.create(c.rgb.height, c.rgb.width, CV_8UC3);
+  out.labels.create(c.rgb.height, c.rgb.width, CV_8UC1);
+  out.pose.stamp_ns = stamp_ns;
+  out.pose.T_W_B = T_W_B;
+
+  const Transform T_W_S = T_W_B * c.T_B_S;
+  Transform T_W_R = T_W_S;
+  T_W_R.translation() = T_W_S * Eigen::Vector3d(c.baseline_m, 0, 0);
+  const Transform T_W_RGB = T_W_S * c.T_RGB_S.inverse();
+  const CameraPose cams[3] = {to_camera_pose(T_W_S), to_camera_pose(T_W_R),
+                              to_camera_pose(T_W_RGB)};
+  const std::uint32_t tex_seed = static_cast<std::uint32_t>(sim::mix64(scenario_.seed + 17));
+  const std::uint32_t frame_seed =
+      static_cast<std::uint32_t>(sim::mix64(scenario_.seed ^ (seq + 1)));
+  const float noise_amp = static_cast<float>(scenario_.image_noise);
+  const sim::World& w = *world_;
+
+  for (int cam = 0; cam < 3; ++cam) {
+    const CameraPose& cp = cams[cam];
+    const PinholeCamera& pc = cam == 2 ? c.rgb : c.left;
+    const float* ray = cam == 2 ? rays_rgb_.data() : rays_left_.data();
+    const std::uint32_t nseed = frame_seed + 7919u * static_cast<std::uint32_t>(cam);
+    for (int v = 0; v < pc.height; ++v) {
+      std::uint8_t* grey_row = cam == 0 ? out.left.ptr<std::uint8_t>(v)
+                                        : (cam == 1 ? out.right.ptr<std::uint8_t>(v) : nullptr);
+      float* depth_row = cam == 0 ? out.depth.ptr<float>(v) : nullptr;
+      std::uint8_t* rgb_row = cam == 2 ? out.rgb.ptr<std::uint8_t>(v) : nullptr;
+      std::uint8_t* label_row = cam == 2 ? out.labels.ptr<std::uint8_t>(v) : nullptr;
+      for (int u = 0; u < pc.width; ++u, ray += 2) {
+        const float rx = ray[0], ry = ray[1];
+        const float dx = cp.R[0] * rx + cp.R[1] * ry + cp.R[2];
+        const float dy = cp.R[3] * rx + cp.R[4] * ry + cp.R[5];
+        const float dz = cp.R[6] * rx + cp.R[7] * ry + cp.R[8];
+        sim::Hit hit;
+        float t = 0.f, grey = 0.f, rgb[3] = {0.f, 0.f, 0.f};
+        SemanticClass cls = SemanticClass::kUnknown;
+        const float noise = sensor_noise(u, v, nseed, noise_amp);
+        if (w.cast(cp.o[0], cp.o[1], cp.o[2], dx, dy, dz, &hit)) {
+          t = hit.t;
+          const float d = detail(hit, tex_seed);
+          if (cam == 2) {
+            w.shade_rgb(&hit);
+            rgb[0] = hit.r * d;
+            rgb[1] = hit.g * d;
+            rgb[2] = hit.b * d;
+            cls = w.vertex_class(hit.vertex);
+          } else {
+            w.shade_grey(&hit);
+            grey = hit.grey * d;
+          }
+        } else {
+          cls = background(scenario_, cp.o[2], dx, dy, dz, cp.o[0], cp.o[1], &t, &grey, rgb);
+        }
+        if (cam == 2) {
+          rgb_row[3 * u + 0] = to_u8(rgb[2] + noise);  // BGR
+          rgb_row[3 * u + 1] = to_u8(rgb[1] + noise);
+          rgb_row[3 * u + 2] = to_u8(rgb[0] + noise);
+          label_row[u] = static_cast<std::uint8_t>(cls);
+        } else {
+          grey_row[u] = to_u8(grey + noise);
+          if (depth_row) depth_row[u] = t;
+        }
+      }
+    }
+  }
+}
+
+}  // namespace alight::drivers

@@ -1,0 +1,216 @@
+// Scenario: the description of one deterministic simulated world, camera rig and flight.
+//
+// A scenario is data only; Simulator::create() turns it into a world (a 2.5D height map
+// with per-vertex class and colour), a trajectory and a camera rig. The same scenario
+// always gives the same bytes.
+//
+// ==YAML schema== (graphs/scenarios/*.yaml; every key is optional unless marked; units in
+// the names; angles in degrees; full description with examples in docs/simulator.md)
+//
+//   name: hall_high_density          # free text
+//   seed: 1                          # drives obstacle generation, textures, noise
+//   random: {seed: N}                # instead of everything else: random_scenario(N);
+//                                    # rig/path/odometry given beside it override
+//   world:
+//     size_m: [26, 10]               # extent in world x, y; the world spans
+//     origin_m: [0, 0]               #   [origin, origin + size] (corner, metres)
+//     cell_m: 0.02                   # height-map resolution
+//     indoor: true                   # ceiling at ceiling_m (else: sky beyond the world)
+//     ceiling_m: 4.0
+//     walls: true                    # perimeter walls, class buildings
+//     wall_height_m: 4.0
+//     floor_class: safe_landing_site # class names as in alight::kSemanticClassNames
+//     floor_palette: concrete        # concrete | grass | asphalt | tiles | sand
+//   lighting: {azimuth_deg: 30, elevation_deg: 60, ambient: 0.45, brightness: 1.0,
+//              tint: [1, 1, 1]}      # tint is RGB gain
+//   regions:                         # flat surfaces of a class (water, rugs, gravel)
+//     - {class: water, center: [x, y], size: [sx, sy], yaw_deg: 0, palette: water}
+//   ramps:                           # a wedge rising along its local x
+//     - {center: [x, y], size: [length, width], yaw_deg: 0, angle_deg: 10, plateau_m: 0}
+//   rough:                           # bumpy ground: heights in [0, amplitude_m]
+//     - {center: [x, y], radius_m: 1.5, amplitude_m: 0.08, scale_m: 0.15}
+//   obstacles:
+//     - {type: box, center: [x, y], size: [sx, sy, sz], yaw_deg: 0, class: man_made_obstacles}
+//     - {type: cylinder, center: [x, y], radius_m: 0.25, height_m: 1.75}  # person
+//     - {type: cone, center: [x, y], radius_m: 1, height_m: 3}            # tree
+//     - {type: sphere, center: [x, y], radius_m: 0.5, center_z_m: 0.1}    # bush
+//     - {type: vehicle, center: [x, y], size: [4.2, 1.8, 1.5], yaw_deg: 0}
+//     - {type: wall, from: [x, y], to: [x, y], thickness_m: 0.2, height_m: 2.5}
+//   generate:                        # obstacles drawn from the seed
+//     - {count: 30} or {density_per_m2: 0.1}
+//       heights: low | medium | high # 0.05-0.3 m, 0.3-1 m, 1-2.5 m; or height_range_m: [a,b]
+//       types: [box, cylinder, cone, sphere, vehicle]
+//       area: {center: [x, y], size: [sx, sy]}   # default: the world minus a 0.5 m margin
+//       min_gap_m: 0.3               # free space kept between generated obstacles
+//   rig:
+//     width: 640, height: 480
+//     stereo: {fx: 430, fy: 430, cx: 319.5, cy: 239.5, baseline_m: 0.05}
+//     rgb: {width: 640, height: 480, fx: 470, fy: 470, cx: 322.0, cy: 236.5,
+//           translation_m: [0.025, 0.003, 0.004], rpy_deg: [0.8, -0.6, 0.5]}  # T_RGB_S
+//     mount: down | tilted45         # or pitch_deg: 90 (down) ... 0 (forward)
+//     offset_m: [0.08, 0.0, -0.05]   # camera position in B (x fwd, y left, z up)
+//   path:
+//     type: figure8 | waypoints | lawnmower
+//     altitude_m: 2.0, speed_mps: 1.0, camera_rate_hz: 20, pose_rate_hz: 100
+//     center: [x, y], size: [sx, sy], laps: 1   # figure8, lawnmower (size = area)
+//     spacing_m: 1.5                            # lawnmower line spacing
+//     points: [[x, y, z], ...]                  # waypoints
+//     yaw: fixed | follow, yaw_deg: 0
+//   odometry: {position_noise_m: 0, yaw_noise_deg: 0, drift_m_per_sqrt_s: 0,
+//              yaw_drift_deg_per_s: 0}
+//   render: {image_noise: 2}         # +-grey levels of per-pixel sensor noise
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "alight/status.hpp"
+#include "alight/types.hpp"
+
+namespace alight::drivers {
+
+enum class Palette : std::uint8_t {
+  kDefault,  // the class's own palette
+  kConcrete,
+  kGrass,
+  kAsphalt,
+  kTiles,
+  kSand,
+  kWater,
+};
+
+struct Lighting {
+  double azimuth_deg = 30.0;
+  double elevation_deg = 60.0;
+  double ambient = 0.45;    // fraction of light that does not depend on the normal
+  double brightness = 1.0;  // global gain
+  std::array<double, 3> tint{1.0, 1.0, 1.0};  // RGB gain
+};
+
+struct WorldSpec {
+  std::array<double, 2> origin_m{0.0, 0.0};
+  std::array<double, 2> size_m{26.0, 10.0};
+  double cell_m = 0.02;
+  bool indoor = true;
+  double ceiling_m = 4.0;
+  bool walls = true;
+  double wall_height_m = 4.0;
+  SemanticClass floor_class = SemanticClass::kSafeLanding;
+  Palette floor_palette = Palette::kConcrete;
+};
+
+struct Region {
+  SemanticClass cls = SemanticClass::kWater;
+  std::array<double, 2> center{0, 0}, size{1, 1};
+  double yaw_deg = 0.0;
+  Palette palette = Palette::kDefault;
+};
+
+struct Ramp {
+  std::array<double, 2> center{0, 0}, size{3, 2};  // length along local x, width
+  double yaw_deg = 0.0;
+  double angle_deg = 10.0;
+  double plateau_m = 0.0;  // flat top of this length after the rise
+  SemanticClass cls = SemanticClass::kSafeLanding;
+};
+
+struct RoughPatch {
+  std::array<double, 2> center{0, 0};
+  double radius_m = 1.5;
+  double amplitude_m = 0.08;
+  double scale_m = 0.15;  // horizontal feature size
+};
+
+enum class ObstacleType : std::uint8_t { kBox, kCylinder, kCone, kSphere, kVehicle, kWall };
+
+struct Obstacle {
+  ObstacleType type = ObstacleType::kBox;
+  std::array<double, 2> center{0, 0};
+  std::array<double, 3> size{0.5, 0.5, 0.5};  // box/vehicle: sx sy sz
+  double yaw_deg = 0.0;
+  double radius_m = 0.3;                       // cylinder, cone, sphere
+  double height_m = 1.0;                       // cylinder, cone, wall
+  double center_z_m = 0.0;                     // sphere
+  std::array<double, 2> from{0, 0}, to{1, 0};  // wall
+  double thickness_m = 0.2;                    // wall
+  SemanticClass cls = SemanticClass::kManMadeObstacles;
+};
+
+struct ObstacleGenerator {
+  int count = -1;  // exact count, or -1 to use density
+  double density_per_m2 = 0.1;
+  std::array<double, 2> height_range_m{0.05, 0.3};
+  std::vector<ObstacleType> types{ObstacleType::kBox};
+  bool has_area = false;
+  std::array<double, 2> area_center{0, 0}, area_size{0, 0};
+  double min_gap_m = 0.3;
+};
+
+struct CameraRigSpec {
+  int width = 640, height = 480;
+  double fx = 430.0, fy = 430.0, cx = 319.5, cy = 239.5;
+  double baseline_m = 0.05;
+  int rgb_width = 640, rgb_height = 480;
+  double rgb_fx = 470.0, rgb_fy = 470.0, rgb_cx = 322.0, rgb_cy = 236.5;
+  std::array<double, 3> rgb_translation_m{0.025, 0.003, 0.004};  // of T_RGB_S
+  std::array<double, 3> rgb_rpy_deg{0.8, -0.6, 0.5};             // of T_RGB_S
+  double pitch_deg = 90.0;  // 90 looks straight down, 45 is the tilted mount
+  std::array<double, 3> offset_m{0.08, 0.0, -0.05};  // camera position in B
+};
+
+enum class PathType : std::uint8_t { kFigure8, kWaypoints, kLawnmower };
+
+struct PathSpec {
+  PathType type = PathType::kFigure8;
+  double altitude_m = 2.0;
+  double speed_mps = 1.0;
+  double camera_rate_hz = 20.0;
+  double pose_rate_hz = 100.0;
+  std::array<double, 2> center{13.0, 5.0}, size{20.0, 7.0};
+  int laps = 1;
+  double spacing_m = 1.5;
+  std::vector<std::array<double, 3>> points;
+  bool yaw_follow = false;
+  double yaw_deg = 0.0;
+};
+
+struct OdometryNoise {
+  double position_noise_m = 0.0;     // white noise per pose, std dev
+  double yaw_noise_deg = 0.0;        // white noise per pose, std dev
+  double drift_m_per_sqrt_s = 0.0;   // random walk of the position
+  double yaw_drift_deg_per_s = 0.0;  // random walk of the yaw, per sqrt(s)
+};
+
+struct Scenario {
+  std::string name = "unnamed";
+  std::uint64_t seed = 1;
+  WorldSpec world;
+  Lighting lighting;
+  std::vector<Region> regions;
+  std::vector<Ramp> ramps;
+  std::vector<RoughPatch> rough;
+  std::vector<Obstacle> obstacles;
+  std::vector<ObstacleGenerator> generators;
+  CameraRigSpec rig;
+  PathSpec path;
+  OdometryNoise odometry;
+  double image_noise = 2.0;        // +- grey levels, uniform, hashed per pixel and frame
+  std::uint32_t palette_seed = 0;  // varies the class colours (random scenarios)
+};
+
+// Parses a scenario file. Errors name "file:line: key: what" (yaml-cpp marks).
+Status load_scenario(const std::string& yaml_path, Scenario* out);
+// Same, from YAML text; `source_name` stands in for the file name in errors.
+Status parse_scenario(const std::string& yaml_text, const std::string& source_name, Scenario* out);
+
+// A varied world drawn from a seed: indoor halls and outdoor fields, mixed floors, water,
+// ramps, rough ground, people, trees, bushes, vehicles, walls, random lighting, palette and
+// mount; a lawnmower or figure-8 path. Used to render training sets for segmentation.
+Scenario random_scenario(std::uint64_t seed);
+
+// Lower-case names used in YAML and in dataset metadata.
+bool parse_class_name(const std::string& name, SemanticClass* out);
+
+}  // namespace alight::drivers

@@ -1,0 +1,114 @@
+// Simulator: renders a deterministic stereo + RGB + odometry world from a Scenario.
+//
+// ==Outputs per frame== (render(i, frame))
+//   left, right  CV_8UC1  rig.left / rig.right size; ideal rectified pair, right camera at
+//                         +baseline_m along S.x, no distortion
+//   rgb          CV_8UC3  BGR, rig.rgb size, seen through T_RGB_S (not aligned with S)
+//   depth        CV_32FC1 metres along S.z of the left camera; 0 where no surface (sky)
+//   labels       CV_8UC1  SemanticClass per RGB pixel (ground truth)
+//   pose         the *odometry* T_W_B (with the scenario's noise and drift); the images are
+//                rendered from the true pose (true_pose(i))
+// ==World== a 2.5D height map (cell_m, default 2 cm) over the scenario's extent, with a
+//   class and a colour per vertex; rays march through it with a coarse max-height grid
+//   (16x16 cells) to skip empty space. Overhangs do not exist. Outside the map: a ceiling
+//   (indoor) or sky and a far ground plane (outdoor, class background).
+// ==Determinism== integer hashing for all noise, own PRNG, no libm in the per-pixel path,
+//   built with -ffp-contract=off: identical bytes on any x86-64 machine.
+// ==Memory== ~10 bytes per height-map vertex (26 x 10 m at 2 cm: 6.5 MB) plus ray tables;
+//   render() allocates nothing once the Frame's buffers have the right size.
+// ==Thread safety== render() is const on the world and may run concurrently on different
+//   Frames.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "alight/drivers/scenario.hpp"
+#include "alight/frame.hpp"
+#include "alight/status.hpp"
+#include "alight/types.hpp"
+
+namespace alight::drivers {
+
+// The ground-truth landing map, on the landing map's grid.
+//
+// ==Format== cell (ix, iy) covers world x in [ix * cell_m, (ix + 1) * cell_m) and y likewise
+// (the grid is anchored at the world origin 0,0, so cells line up with the engine's map).
+// The image covers ix in [ix0, ix0 + cols) and iy in [iy0, iy0 + rows); image row r holds
+// iy = iy0 + rows - 1 - r (north up: +y is image up), column c holds ix = ix0 + c.
+// PNG value 255 = safe, 0 = unsafe. A cell is safe iff every height-map sample in it is of a
+// safe class (is_safe_class) and belongs to the terrain (no obstacle), and a plane fitted to
+// the samples of the 3x3 cells around it has slope <= max_slope_deg and its largest
+// residual <= max_roughness_m. The YAML beside the PNG (write_ground_truth) holds cell_m,
+// ix0, iy0, cols, rows, origin_m (world x, y of the lower-left corner of the grid), the
+// thresholds, the encoding and safe/unsafe counts.
+struct GroundTruthMap {
+  double cell_m = 0.1;
+  int ix0 = 0, iy0 = 0, cols = 0, rows = 0;
+  double max_slope_deg = 15.0;
+  double max_roughness_m = 0.05;
+  std::vector<std::uint8_t> safe;  // row-major as in the image: 1 safe, 0 unsafe
+  std::vector<std::uint8_t> cls;   // dominant class of each cell, same layout
+
+  bool is_safe_at(double x_m, double y_m) const;
+  std::size_t count_safe() const;
+};
+
+// Writes DIR/map.png (safe mask), DIR/classes.png (dominant class) and DIR/map.yaml.
+Status write_ground_truth(const GroundTruthMap& map, const std::string& dir);
+Status read_ground_truth(const std::string& dir, GroundTruthMap* out);
+
+namespace sim {
+class World;
+}
+
+class Simulator {
+ public:
+  static Status create(const Scenario& scenario, std::unique_ptr<Simulator>* out);
+  ~Simulator();
+  Simulator(const Simulator&) = delete;
+  Simulator& operator=(const Simulator&) = delete;
+
+  const RigCalibration& calibration() const { return calib_; }
+  const Scenario& scenario() const { return scenario_; }
+  std::size_t num_frames() const { return frame_stamps_ns_.size(); }
+  TimeNs frame_stamp_ns(std::size_t index) const { return frame_stamps_ns_[index]; }
+
+  // Every pose of the flight at pose_rate_hz (odometry: with noise and drift) and the truth.
+  const std::vector<Pose>& odometry() const { return odometry_; }
+  const std::vector<Pose>& true_poses() const { return truth_; }
+  Pose true_pose(std::size_t frame_index) const;
+  Pose odometry_pose(std::size_t frame_index) const;
+
+  // Renders frame `index` into `out`, reusing its buffers when they have the right size.
+  // kOutOfRange past the end.
+  Status render(std::size_t index, Frame& out) const;
+  // Renders from any true body pose (tests, tools); seq and stamp are copied to out.
+  void render_at(const Transform& T_W_B_true, std::uint64_t seq, TimeNs stamp_ns, Frame& out) const;
+
+  GroundTruthMap ground_truth(double cell_m = 0.1, double max_slope_deg = 15.0,
+                              double max_roughness_m = 0.05) const;
+
+  // Height (m) and class of the world at (x, y); for tests and tools.
+  double height_at(double x_m, double y_m) const;
+  SemanticClass class_at(double x_m, double y_m) const;
+
+ private:
+  Simulator();
+  Scenario scenario_;
+  RigCalibration calib_;
+  std::unique_ptr<sim::World> world_;
+  std::vector<Pose> truth_, odometry_;
+  std::vector<TimeNs> frame_stamps_ns_;
+  std::vector<std::size_t> frame_pose_index_;  // frame -> index into truth_/odometry_
+  // Per-pixel ray directions in each camera's frame, z = 1.
+  std::vector<float> rays_left_, rays_rgb_;
+};
+
+// Builds the rig calibration a scenario describes (also used by tools).
+RigCalibration make_calibration(const CameraRigSpec& rig);
+
+}  // namespace alight::drivers
