@@ -329,14 +329,24 @@ void Assessor::scan_tile(std::int32_t slot, const Eigen::Vector3d& drone_W, doub
   const std::uint16_t* lay = layer_.get() + std::int64_t{slot} * kTileCells;
   const std::int16_t* height = grid_->tile_height(slot);
   const std::int32_t x0 = grid_->tile_x(slot) * kTileSide, y0 = grid_->tile_y(slot) * kTileSide;
-  for (int i = 0; i < kTileCells; ++i) {
-    const std::uint16_t v = lay[i];
-    if (v == 0) continue;
-    const CellIndex c{x0 + (i & (kTileSide - 1)), y0 + (i >> GridMap::kTileShift)};
-    const double cost = cost_of(c.x, c.y, v, height[i], drone_W, nullptr, nullptr);
-    if (cost < *best_cost || (cost == *best_cost && before(c, *best_cell))) {
-      *best_cost = cost;
-      *best_cell = c;
+  const double off = patch_k_ * 0.5 - half_;
+  const double weight_d = config_.alpha + config_.gamma_energy;
+  const double inv_min = inv_j_un_[tile_max_[slot]];
+  for (int ly = 0; ly < kTileSide; ++ly) {
+    // A whole row is skipped when even its best conceivable cell cannot win.
+    const double dy = std::fabs((y0 + ly + off) * cell_m_ - drone_W.y());
+    if (weight_d * dy + inv_min - 1e-9 > *best_cost) continue;
+    const std::uint16_t* row = lay + ly * kTileSide;
+    for (int lx = 0; lx < kTileSide; ++lx) {
+      const std::uint16_t v = row[lx];
+      if (v == 0) continue;
+      const CellIndex c{x0 + lx, y0 + ly};
+      const double cost =
+          cost_of(c.x, c.y, v, height[ly * kTileSide + lx], drone_W, nullptr, nullptr);
+      if (cost < *best_cost || (cost == *best_cost && before(c, *best_cell))) {
+        *best_cost = cost;
+        *best_cell = c;
+      }
     }
   }
 }
