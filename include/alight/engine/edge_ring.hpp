@@ -63,9 +63,9 @@ class EdgeRing {
   void* try_pop() {
     std::uint64_t h = head_.load(std::memory_order_acquire);
     for (;;) {
-      if (h == consumer_cached_tail_) {
+      if (h >= consumer_cached_tail_) {  // >=: the producer may have evicted past our copy
         consumer_cached_tail_ = tail_.load(std::memory_order_acquire);
-        if (h == consumer_cached_tail_) return nullptr;
+        if (h >= consumer_cached_tail_) return nullptr;
       }
       void* p = slots_[h & mask_].load(std::memory_order_relaxed);
       if (head_.compare_exchange_weak(h, h + 1, std::memory_order_acq_rel,

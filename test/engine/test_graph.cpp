@@ -1,0 +1,190 @@
+// Graph loading and validation: each error names file:line and the key.
+#include <gtest/gtest.h>
+
+#include "alight/engine/graph.hpp"
+#include "alight/engine/testing_stages.hpp"
+
+namespace alight::engine {
+namespace {
+
+StageRegistry test_registry() {
+  StageRegistry r;
+  testing::register_testing_stages(r);
+  return r;
+}
+
+// Parses and builds; returns the error message ("" when the graph is valid).
+std::string build_error(const std::string& yaml) {
+  GraphSpec spec;
+  Status s = parse_graph(yaml, "g.yaml", &spec);
+  if (!s.is_ok()) return s.message();
+  std::unique_ptr<Graph> g;
+  s = Graph::build(std::move(spec), test_registry(), &g);
+  return s.is_ok() ? "" : s.message();
+}
+
+const char* kValid = R"(name: ok
+nodes:
+  - {name: src, stage: counter_source, params: {count: 5}}
+  - {name: sink, stage: seq_check}
+edges:
+  - {from: src.out, to: sink.in}
+)";
+
+TEST(Graph, ValidGraphBuilds) {
+  EXPECT_EQ(build_error(kValid), "");
+}
+
+TEST(Graph, UnknownStageNamesLineAndType) {
+  const auto e = build_error("nodes:\n  - {name: a, stage: nope}\n");
+  EXPECT_NE(e.find("g.yaml:2"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown stage type 'nope'"), std::string::npos) << e;
+}
+
+TEST(Graph, UnknownPort) {
+  const auto e = build_error(
+      "nodes:\n  - {name: src, stage: counter_source}\n  - {name: s, stage: seq_check}\n"
+      "edges:\n  - {from: src.output, to: s.in}\n");
+  EXPECT_NE(e.find("g.yaml:5"), std::string::npos) << e;
+  EXPECT_NE(e.find("no output port 'output'"), std::string::npos) << e;
+}
+
+TEST(Graph, UnknownInputPort) {
+  const auto e = build_error(
+      "nodes:\n  - {name: src, stage: counter_source}\n  - {name: s, stage: seq_check}\n"
+      "edges:\n  - {from: src.out, to: s.input}\n");
+  EXPECT_NE(e.find("no input port 'input'"), std::string::npos) << e;
+}
+
+struct OtherPayload {
+  int x = 0;
+};
+inline void hash_value(Hasher& h, const OtherPayload& p) {
+  h.pod(p.x);
+}
+class OtherSink final : public Stage {
+ public:
+  struct Config {};
+  static void declare(ParamTable<Config>&) {}
+  Status configure(const Config&) { return Status::ok(); }
+  Status process(Context&) override { return Status::ok(); }
+  Input<OtherPayload> in{this, "in"};
+};
+
+TEST(Graph, TypeMismatch) {
+  GraphSpec spec;
+  ASSERT_TRUE(parse_graph("nodes:\n  - {name: src, stage: counter_source}\n"
+                          "  - {name: s, stage: other}\nedges:\n  - {from: src.out, to: s.in}\n",
+                          "g.yaml", &spec)
+                  .is_ok());
+  auto r = test_registry();
+  r.add<OtherSink>("other", "a sink of another type");
+  std::unique_ptr<Graph> g;
+  Status s = Graph::build(std::move(spec), r, &g);
+  ASSERT_FALSE(s.is_ok());
+  EXPECT_NE(std::string(s.message()).find("type mismatch"), std::string::npos) << s.message();
+  EXPECT_NE(std::string(s.message()).find("g.yaml:5"), std::string::npos) << s.message();
+}
+
+TEST(Graph, RequiredInputNotConnected) {
+  const auto e = build_error(
+      "nodes:\n  - {name: src, stage: counter_source}\n"
+      "  - {name: s, stage: seq_check}\n");
+  EXPECT_NE(e.find("g.yaml:3"), std::string::npos) << e;
+  EXPECT_NE(e.find("required input 'in' is not connected"), std::string::npos) << e;
+}
+
+TEST(Graph, UnknownParameter) {
+  const auto e = build_error(
+      "nodes:\n  - name: src\n    stage: counter_source\n"
+      "    params: {count: 3, speed: 2}\n");
+  EXPECT_NE(e.find("g.yaml:4"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown parameter 'speed'"), std::string::npos) << e;
+}
+
+TEST(Graph, OutOfRangeParameter) {
+  const auto e = build_error(
+      "nodes:\n  - name: src\n    stage: counter_source\n"
+      "    params:\n      count: -4\n");
+  EXPECT_NE(e.find("g.yaml:5"), std::string::npos) << e;
+  EXPECT_NE(e.find("'count'"), std::string::npos) << e;
+  EXPECT_NE(e.find("outside"), std::string::npos) << e;
+}
+
+TEST(Graph, WrongParameterType) {
+  const auto e =
+      build_error("nodes:\n  - {name: src, stage: counter_source, params: {count: many}}\n");
+  EXPECT_NE(e.find("expected a number"), std::string::npos) << e;
+}
+
+TEST(Graph, Cycle) {
+  const auto e = build_error(
+      "nodes:\n  - {name: src, stage: counter_source}\n  - {name: j, stage: join}\n"
+      "  - {name: b, stage: busy}\nedges:\n  - {from: src.out, to: j.a}\n"
+      "  - {from: j.out, to: b.in}\n  - {from: b.out, to: j.b}\n");
+  EXPECT_NE(e.find("cycle"), std::string::npos) << e;
+  EXPECT_NE(e.find("j"), std::string::npos) << e;
+}
+
+TEST(Graph, BadEnumsAndKeys) {
+  EXPECT_NE(build_error("nodes:\n  - {name: a, stage: counter_source, on_miss: panic}\n")
+                .find("on_miss 'panic'"),
+            std::string::npos);
+  EXPECT_NE(build_error("clock: sundial\nnodes:\n  - {name: a, stage: counter_source}\n")
+                .find("g.yaml:1"),
+            std::string::npos);
+  EXPECT_NE(build_error("nodes:\n  - {name: a, stage: counter_source, colour: red}\n")
+                .find("unknown key 'colour'"),
+            std::string::npos);
+  EXPECT_NE(build_error(std::string(kValid) + "  - {from: src.out, to: sink.in, overflow: spill}\n")
+                .find("overflow 'spill'"),
+            std::string::npos);
+  EXPECT_NE(
+      build_error("nodes:\n  - {name: a, stage: counter_source, priority: 120}\n").find("priority"),
+      std::string::npos);
+}
+
+TEST(Graph, InputConnectedTwice) {
+  const auto e = build_error(std::string(kValid) + "  - {from: src.out, to: sink.in}\n");
+  EXPECT_NE(e.find("already connected"), std::string::npos) << e;
+}
+
+TEST(Graph, DuplicateNode) {
+  const auto e = build_error(
+      "nodes:\n  - {name: a, stage: counter_source}\n"
+      "  - {name: a, stage: counter_source}\n");
+  EXPECT_NE(e.find("g.yaml:3"), std::string::npos) << e;
+  EXPECT_NE(e.find("duplicate"), std::string::npos) << e;
+}
+
+TEST(Graph, SyntaxErrorNamesLine) {
+  const auto e = build_error("nodes:\n  - {name: a, stage: [\n");
+  EXPECT_NE(e.find("g.yaml:"), std::string::npos) << e;
+  EXPECT_NE(e.find("syntax"), std::string::npos) << e;
+}
+
+TEST(Graph, OverrideSetsParameter) {
+  GraphSpec spec;
+  ASSERT_TRUE(parse_graph(kValid, "g.yaml", &spec).is_ok());
+  ASSERT_TRUE(apply_param_override(spec, "src.count=7").is_ok());
+  EXPECT_EQ(spec.nodes[0].params["count"].as<int>(), 7);
+  EXPECT_FALSE(apply_param_override(spec, "nobody.count=7").is_ok());
+  EXPECT_FALSE(apply_param_override(spec, "garbage").is_ok());
+}
+
+TEST(Graph, ThreadGroupsFollowTopology) {
+  GraphSpec spec;
+  ASSERT_TRUE(parse_graph("nodes:\n  - {name: sink, stage: seq_check, thread: t}\n"
+                          "  - {name: src, stage: counter_source, thread: t}\n"
+                          "edges:\n  - {from: src.out, to: sink.in}\n",
+                          "g.yaml", &spec)
+                  .is_ok());
+  std::unique_ptr<Graph> g;
+  ASSERT_TRUE(Graph::build(std::move(spec), test_registry(), &g).is_ok());
+  ASSERT_EQ(g->threads().size(), 1u);
+  ASSERT_EQ(g->threads()[0].nodes.size(), 2u);
+  EXPECT_EQ(g->nodes()[g->threads()[0].nodes[0]]->name, "src");
+}
+
+}  // namespace
+}  // namespace alight::engine
