@@ -296,7 +296,7 @@ Status save_map(const GridMap& grid, const std::string& yaml_path) {
   const double res = grid.config().cell_size_m;
   std::snprintf(buf, sizeof(buf),
                 "# alight landing map (map_server convention: occupancy = 1 - p(safe))\n"
-                "image: %s\nresolution: %.17g\norigin: [%.17g, %.17g, 0.0]\nnegate: 0\n"
+                "image: %s\nresolution: %.12g\norigin: [%.12g, %.12g, 0.0]\nnegate: 0\n"
                 "occupied_thresh: 0.5\nfree_thresh: 0.05\nmode: scale\n"
                 "# lossless int16 log-odds and heights (alight extension)\nlogodds: %s\n",
                 pgm_name.c_str(), res, box.min_x * res, box.min_y * res, lod_name.c_str());
