@@ -268,7 +268,8 @@ TEST(AssessIncremental, EqualsFullRecomputationSmallCap) {
 
 TEST(AssessIncremental, EqualsFullRecomputationDefaultCapAndSparseDeltas) {
   Assessor::Config c;
-  c.j_un_cap_m = 1.25;  // not a whole number of cells: cap² = 156.25 → 157
+  c.j_un_cap_m = 1.25;     // not a whole number of cells: cap² = 156.25 → 157
+  c.max_chunk_cells = 64;  // the sparse 158-cell deltas take the per-tile path
   run_random_sequence(c, 99, true);
 }
 
@@ -276,6 +277,36 @@ TEST(AssessIncremental, EqualsFullRecomputationWithIsolatedObstacles) {
   Assessor::Config c;
   c.j_un_cap_m = 1.5;
   run_random_sequence(c, 2024, false, true);
+}
+
+TEST(AssessIncremental, OverflowingDeltaFallsBackToChunksOfItsBox) {
+  GridMap grid;
+  ASSERT_TRUE(grid.configure(GridMap::Config{}));
+  Assessor::Config c;
+  c.j_un_cap_m = 1.0;
+  c.max_chunk_cells = 64;
+  Assessor inc, full;
+  ASSERT_TRUE(inc.configure(&grid, c));
+  std::mt19937 rng(3);
+  const std::int16_t safe = grid.clamp_max_q(), bad = grid.clamp_min_q();
+  GridDelta delta;
+  for (int y = -70; y < 90; ++y)
+    for (int x = -30; x < 200; ++x)
+      ASSERT_TRUE(grid.set_cell(x, y, rng() % 150 == 0 ? bad : safe, 0, &delta));
+  delta.tiles_overflow = true;  // as if more than kMaxTiles tiles had changed
+  inc.apply(delta);
+  ASSERT_TRUE(full.configure(&grid, c));
+  full.recompute_all();
+  const CellBox all = grid.tiles_box();
+  std::int64_t candidates = 0;
+  for (int y = all.min_y; y <= all.max_y; ++y)
+    for (int x = all.min_x; x <= all.max_x; ++x) {
+      ASSERT_EQ(inc.layer(x, y), full.layer(x, y)) << x << "," << y;
+      candidates += inc.layer(x, y) > 0;
+    }
+  EXPECT_GT(candidates, 10000);
+  const Eigen::Vector3d drone(3.0, 2.0, 1.0);
+  EXPECT_EQ(inc.best(drone).centre, full.best(drone).centre);
 }
 
 TEST(AssessConfig, RejectsUnconfiguredGridAndBadCap) {

@@ -14,8 +14,8 @@
 //   Terms    J_d  = 2D distance from the patch centre to the drone [m].
 //            J_un = distance from the centre cell to the nearest bad (unsafe or unknown) cell,
 //                   centre to centre [m], by an exact Felzenszwalb–Huttenlocher EDT, capped at
-//                   j_un_cap_m. "Bad" is the complement of "safe", so J_un ≥ (k/2 + ½)… ≥ one
-//                   cell for every candidate and β/J_un is finite.
+//                   j_un_cap_m. "Bad" is the complement of "safe", so every candidate's
+//                   J_un is at least (k/2 + 1) cells and β/J_un is finite.
 //            E    = 3D distance from the drone to (centre, height of the centre cell or 0);
 //                   weight gamma_energy, 0 (off) by default.
 //   Layer    one uint16 per grid cell: 0 = not a candidate, else min(EDT², cap²) in cells²
