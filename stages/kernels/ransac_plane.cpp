@@ -165,6 +165,7 @@ Status RansacPlanes::fit_one(Plane& plane) {
     ++iterations;
   }
   plane.iterations = iterations;
+  plane.model_inlier_count = best_count;
   if (best_count < 3) return Status(StatusCode::kNotFound, "planes: no model found");
 
   // Refinement: PCA over the inliers of the best model, in double.
