@@ -41,15 +41,16 @@ GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg,
   const double c = w.cell_m();
   for (int r = 0; r < m.rows; ++r) {
     const int iy = m.iy0 + m.rows - 1 - r;
-    // Height-map vertices whose y lies in [iy * cell, (iy + 1) * cell], boundaries included.
+    // Height-map vertices whose y lies in [iy * cell, (iy + 1) * cell): cells do not share
+    // samples, so an obstacle never spills into its neighbour.
     const int j0 = std::max(0, static_cast<int>(std::ceil((iy * cell_m - wy0) / c - 1e-6)));
     const int j1 =
-        std::min(w.ny() - 1, static_cast<int>(std::floor(((iy + 1) * cell_m - wy0) / c + 1e-6)));
+        std::min(w.ny() - 1, static_cast<int>(std::ceil(((iy + 1) * cell_m - wy0) / c - 1e-6)) - 1);
     for (int col = 0; col < m.cols; ++col) {
       const int ix = m.ix0 + col;
       const int i0 = std::max(0, static_cast<int>(std::ceil((ix * cell_m - wx0) / c - 1e-6)));
-      const int i1 =
-          std::min(w.nx() - 1, static_cast<int>(std::floor(((ix + 1) * cell_m - wx0) / c + 1e-6)));
+      const int i1 = std::min(
+          w.nx() - 1, static_cast<int>(std::ceil(((ix + 1) * cell_m - wx0) / c - 1e-6)) - 1);
       if (i1 < i0 || j1 < j0) continue;
       bool classes_ok = true;
       int counts[kNumSemanticClasses] = {};

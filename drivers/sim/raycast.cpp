@@ -61,7 +61,7 @@ bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, Hit
   };
   const float gmax_x = static_cast<float>(nx_ - 1), gmax_y = static_cast<float>(ny_ - 1);
   if (!slab(gx, gdx, inv_gdx, 0.f, gmax_x) || !slab(gy, gdy, inv_gdy, 0.f, gmax_y) ||
-      !slab(oz, dz, inv_dz, zmin_, zmax_ + 1e-4f))
+      !slab(oz, dz, inv_dz, zmin_ - 1e-3f, zmax_ + 1e-3f))  // margins absorb rounding
     return false;
 
   const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells

@@ -39,10 +39,10 @@ namespace alight::drivers {
 // (the grid is anchored at the world origin 0,0, so cells line up with the engine's map).
 // The image covers ix in [ix0, ix0 + cols) and iy in [iy0, iy0 + rows); image row r holds
 // iy = iy0 + rows - 1 - r (north up: +y is image up), column c holds ix = ix0 + c.
-// PNG value 255 = safe, 0 = unsafe. A cell is safe iff every height-map sample in it is of a
-// safe class (is_safe_class) and belongs to the terrain (no obstacle), and a plane fitted to
-// the samples of the 3x3 cells around it has slope <= max_slope_deg and its largest
-// residual <= max_roughness_m. The YAML beside the PNG (write_ground_truth) holds cell_m,
+// PNG value 255 = safe, 0 = unsafe. A cell is safe iff every height-map sample in it (samples
+// at x in [ix * cell_m, (ix + 1) * cell_m), same in y) is of a safe class (is_safe_class) and
+// belongs to the terrain (no obstacle), and the least-squares plane through those samples has
+// slope <= max_slope_deg and largest residual (roughness) <= max_roughness_m. The YAML beside the PNG (write_ground_truth) holds cell_m,
 // ix0, iy0, cols, rows, origin_m (world x, y of the lower-left corner of the grid), the
 // thresholds, the encoding and safe/unsafe counts.
 struct GroundTruthMap {

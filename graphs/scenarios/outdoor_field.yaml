@@ -1,0 +1,23 @@
+# An outdoor field: grass with a pond, a gravel road, a slope, rough ground, trees, bushes,
+# people and parked cars; camera tilted 45 degrees.
+name: outdoor_field
+seed: 5
+world: {size_m: [40, 30], cell_m: 0.02, indoor: false, walls: false, floor_palette: grass}
+lighting: {azimuth_deg: 135, elevation_deg: 45, ambient: 0.35, brightness: 1.1, tint: [1.05, 1.0, 0.92]}
+regions:
+  - {class: water, center: [30, 20], size: [7, 5], yaw_deg: 25}
+  - {class: safe_landing_site, center: [20, 6], size: [38, 3], palette: asphalt}
+ramps:
+  - {center: [10, 22], size: [5, 4], yaw_deg: 90, angle_deg: 20, plateau_m: 2}
+rough:
+  - {center: [25, 12], radius_m: 3, amplitude_m: 0.12, scale_m: 0.2}
+obstacles:
+  - {type: vehicle, center: [8, 6], yaw_deg: 0}
+  - {type: vehicle, center: [14, 6], yaw_deg: 3}
+generate:
+  - {density_per_m2: 0.01, height_range_m: [2.5, 6], types: [tree], min_gap_m: 1.0}
+  - {density_per_m2: 0.02, height_range_m: [0.3, 1.0], types: [bush], min_gap_m: 0.5}
+  - {count: 6, height_range_m: [1.6, 1.9], types: [person], min_gap_m: 1.0}
+rig: {mount: tilted45}
+path: {type: lawnmower, center: [20, 15], size: [34, 24], spacing_m: 4.0, altitude_m: 4.0,
+       speed_mps: 2.0, yaw: fixed}

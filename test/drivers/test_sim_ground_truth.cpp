@@ -1,0 +1,104 @@
+// The ground-truth map of a hand-made scenario, cell by cell.
+#include <gtest/gtest.h>
+
+#include "alight/drivers/simulator.hpp"
+#include "sim_test_util.hpp"
+
+namespace alight::drivers {
+namespace {
+
+using testing::flat_scenario;
+
+Scenario hand_made() {
+  Scenario s = flat_scenario();
+  s.world.size_m = {12.0, 6.0};
+  Obstacle box;  // 5 cm tall: low, but an obstacle
+  box.center = {2.0, 2.0};
+  box.size = {0.45, 0.45, 0.05};
+  s.obstacles.push_back(box);
+  Region water;
+  water.cls = SemanticClass::kWater;
+  water.center = {5.0, 1.5};
+  water.size = {1.0, 1.0};
+  s.regions.push_back(water);
+  Ramp gentle;  // 10 deg: safe
+  gentle.center = {8.0, 1.5};
+  gentle.size = {2.0, 2.0};
+  gentle.angle_deg = 10.0;
+  gentle.plateau_m = 1.0;
+  s.ramps.push_back(gentle);
+  Ramp steep;  // 25 deg: unsafe
+  steep.center = {8.0, 4.5};
+  steep.size = {1.5, 1.5};
+  steep.angle_deg = 25.0;
+  s.ramps.push_back(steep);
+  RoughPatch rough;
+  rough.center = {3.0, 4.5};
+  rough.radius_m = 1.0;
+  rough.amplitude_m = 0.4;
+  rough.scale_m = 0.1;
+  s.rough.push_back(rough);
+  return s;
+}
+
+TEST(SimGroundTruth, HandMadeScenario) {
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(hand_made(), &sim).is_ok());
+  const GroundTruthMap gt = sim->ground_truth();
+  ASSERT_EQ(gt.cols, 120);
+  ASSERT_EQ(gt.rows, 60);
+  EXPECT_EQ(gt.ix0, 0);
+  EXPECT_EQ(gt.iy0, 0);
+  // The box covers x, y in [1.775, 2.225]: exactly cells 17..22 on both axes.
+  int box_unsafe = 0;
+  for (int iy = 14; iy < 26; ++iy)
+    for (int ix = 14; ix < 26; ++ix) {
+      const bool inside = ix >= 17 && ix <= 22 && iy >= 17 && iy <= 22;
+      const bool safe = gt.is_safe_at((ix + 0.5) * 0.1, (iy + 0.5) * 0.1);
+      EXPECT_EQ(safe, !inside) << "cell " << ix << "," << iy;
+      box_unsafe += !safe;
+    }
+  EXPECT_EQ(box_unsafe, 36);
+  // Water: class, not geometry.
+  EXPECT_FALSE(gt.is_safe_at(5.0, 1.5));
+  EXPECT_EQ(gt.cls[static_cast<std::size_t>(gt.rows - 1 - 15) * gt.cols + 50],
+            static_cast<int>(SemanticClass::kWater));
+  // Slopes: 10 deg safe, 25 deg unsafe; the plateau is flat and safe.
+  EXPECT_TRUE(gt.is_safe_at(7.55, 1.55));
+  EXPECT_TRUE(gt.is_safe_at(9.45, 1.55));
+  EXPECT_FALSE(gt.is_safe_at(8.05, 4.55));
+  // Rough ground (0.4 m amplitude at 0.1 m scale) is unsafe in the middle.
+  int rough_unsafe = 0;
+  for (double y = 4.2; y < 4.8; y += 0.1)
+    for (double x = 2.7; x < 3.3; x += 0.1) rough_unsafe += !gt.is_safe_at(x, y);
+  EXPECT_GE(rough_unsafe, 30);
+  // Open floor far from everything is safe; outside the map is never safe.
+  EXPECT_TRUE(gt.is_safe_at(0.55, 5.55));
+  EXPECT_TRUE(gt.is_safe_at(11.45, 0.35));
+  EXPECT_FALSE(gt.is_safe_at(-0.05, 1.0));
+  EXPECT_FALSE(gt.is_safe_at(12.05, 1.0));
+}
+
+TEST(SimGroundTruth, WallsAreUnsafeAndTheMapRoundTrips) {
+  Scenario s = flat_scenario();
+  s.world.walls = true;
+  s.world.indoor = true;
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(s, &sim).is_ok());
+  const GroundTruthMap gt = sim->ground_truth();
+  EXPECT_FALSE(gt.is_safe_at(0.05, 3.0));
+  EXPECT_FALSE(gt.is_safe_at(5.0, 5.95));
+  EXPECT_TRUE(gt.is_safe_at(5.0, 3.0));
+  testing::TempDir dir("gt");
+  ASSERT_TRUE(write_ground_truth(gt, dir.str()).is_ok());
+  GroundTruthMap back;
+  ASSERT_TRUE(read_ground_truth(dir.str(), &back).is_ok());
+  EXPECT_EQ(back.cols, gt.cols);
+  EXPECT_EQ(back.rows, gt.rows);
+  EXPECT_EQ(back.safe, gt.safe);
+  EXPECT_EQ(back.cls, gt.cls);
+  EXPECT_EQ(back.count_safe(), gt.count_safe());
+}
+
+}  // namespace
+}  // namespace alight::drivers
