@@ -42,22 +42,22 @@ void render_bench(benchmark::State& state, const Scenario& s) {
 void BM_RenderHallDown(benchmark::State& state) {
   render_bench(state, load("hall_high_density_low.yaml"));
 }
-BENCHMARK(BM_RenderHallDown)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RenderHallDown)->Unit(benchmark::kMillisecond);
 
 void BM_RenderHallMedium(benchmark::State& state) {
   render_bench(state, load("hall_medium_density_medium_1.yaml"));
 }
-BENCHMARK(BM_RenderHallMedium)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RenderHallMedium)->Unit(benchmark::kMillisecond);
 
 void BM_RenderOutdoorTilted45(benchmark::State& state) {
   render_bench(state, load("outdoor_field.yaml"));
 }
-BENCHMARK(BM_RenderOutdoorTilted45)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RenderOutdoorTilted45)->Unit(benchmark::kMillisecond);
 
 void BM_RenderRandom(benchmark::State& state) {
   render_bench(state, random_scenario(static_cast<std::uint64_t>(state.range(0))));
 }
-BENCHMARK(BM_RenderRandom)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RenderRandom)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
 void BM_CreateHall(benchmark::State& state) {
   const Scenario s = load("hall_high_density_low.yaml");

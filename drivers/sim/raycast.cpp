@@ -68,90 +68,122 @@ bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, Hit
   constexpr float kInvBlock = 1.0f / kBlock;
   const float bgx = gx * kInvBlock, bgy = gy * kInvBlock;
   const float bdx = gdx * kInvBlock, bdy = gdy * kInvBlock;
-  int bi = std::clamp(floor_int(bgx + t0 * bdx), 0, bnx_ - 1);
-  int bj = std::clamp(floor_int(bgy + t0 * bdy), 0, bny_ - 1);
-  Axis bax, bay;
-  bax.init(bgx, bdx, inv_gdx * kBlock, t0, bi);
-  bay.init(bgy, bdy, inv_gdy * kBlock, t0, bj);
-  float ta = t0;
-  while (ta < t1) {
-    const float tb = std::min(std::min(bax.t_next, bay.t_next), t1);
-    const float bmax = block_max_[static_cast<std::size_t>(bj) * bnx_ + bi];
-    const float za = oz + ta * dz, zb = oz + tb * dz;
-    if (std::min(za, zb) <= bmax) {
-      float ts = ta;
-      if (dz < 0.f && za > bmax) ts = (bmax - oz) * inv_dz;
-      // Fine march through this block's cells from ts to tb.
-      const int ci0 = bi * kBlock, ci1 = std::min(ci0 + kBlock, ncx) - 1;
-      const int cj0 = bj * kBlock, cj1 = std::min(cj0 + kBlock, ncy) - 1;
-      int i = std::clamp(floor_int(gx + ts * gdx), ci0, ci1);
-      int j = std::clamp(floor_int(gy + ts * gdy), cj0, cj1);
-      Axis ax, ay;
-      ax.init(gx, gdx, inv_gdx, ts, i);
-      ay.init(gy, gdy, inv_gdy, ts, j);
-      float sa = ts, fa = 0.f;
-      bool have_fa = false;
-      for (;;) {
-        const float sb = std::min(std::min(ax.t_next, ay.t_next), tb);
-        const float cmax = cell_max_[static_cast<std::size_t>(j) * ncx + i];
-        const float zsa = oz + sa * dz, zsb = oz + sb * dz;
-        if (std::min(zsa, zsb) <= cmax) {
-          const float* h0 = &h_[static_cast<std::size_t>(j) * nx_ + i];
-          const float* h1 = h0 + nx_;
-          const float h00 = h0[0], h10 = h0[1], h01 = h1[0], h11 = h1[1];
-          const float fi = static_cast<float>(i), fj = static_cast<float>(j);
-          auto f_at = [&](float s, float z, float* px, float* py) {
-            const float u = clamp01(gx + s * gdx - fi), v = clamp01(gy + s * gdy - fj);
-            *px = u;
-            *py = v;
-            const float a = h00 + (h10 - h00) * u, b = h01 + (h11 - h01) * u;
-            return z - (a + (b - a) * v);
-          };
-          float ua, va, ub, vb;
-          if (!have_fa) fa = f_at(sa, zsa, &ua, &va);
-          const float fb = f_at(sb, zsb, &ub, &vb);
-          if (fa <= 0.f || fb <= 0.f) {
-            const float w = fa <= 0.f ? 0.f : fa / (fa - fb);
-            const float t = sa + (sb - sa) * w;
-            hit->t = t;
-            hit->x = ox + t * dx;
-            hit->y = oy + t * dy;
-            hit->z = oz + t * dz;
-            hit->i = i;
-            hit->j = j;
-            hit->fx = clamp01(gx + t * gdx - fi);
-            hit->fy = clamp01(gy + t * gdy - fj);
-            return true;
+  // Level 2: super-blocks of kSuper x kSuper blocks, for long, grazing rays.
+  constexpr float kInvSuper = 1.0f / (kBlock * kSuper);
+  const float sgx = gx * kInvSuper, sgy = gy * kInvSuper;
+  const float sdx = gdx * kInvSuper, sdy = gdy * kInvSuper;
+  int si = std::clamp(floor_int(sgx + t0 * sdx), 0, snx_ - 1);
+  int sj = std::clamp(floor_int(sgy + t0 * sdy), 0, sny_ - 1);
+  Axis sax, say;
+  sax.init(sgx, sdx, inv_gdx * (kBlock * kSuper), t0, si);
+  say.init(sgy, sdy, inv_gdy * (kBlock * kSuper), t0, sj);
+  float sa_t = t0;
+  while (sa_t < t1) {
+    const float st_b = std::min(std::min(sax.t_next, say.t_next), t1);
+    const float smax = super_max_[static_cast<std::size_t>(sj) * snx_ + si];
+    const float sza = oz + sa_t * dz, szb = oz + st_b * dz;
+    if (std::min(sza, szb) <= smax) {
+      float ts0 = sa_t;
+      if (dz < 0.f && sza > smax) ts0 = (smax - oz) * inv_dz;
+      const int bi0 = si * kSuper, bi1 = std::min(bi0 + kSuper, bnx_) - 1;
+      const int bj0 = sj * kSuper, bj1 = std::min(bj0 + kSuper, bny_) - 1;
+      int bi = std::clamp(floor_int(bgx + ts0 * bdx), bi0, bi1);
+      int bj = std::clamp(floor_int(bgy + ts0 * bdy), bj0, bj1);
+      Axis bax, bay;
+      bax.init(bgx, bdx, inv_gdx * kBlock, ts0, bi);
+      bay.init(bgy, bdy, inv_gdy * kBlock, ts0, bj);
+      float ta = ts0;
+      while (ta < st_b) {
+        const float tb = std::min(std::min(bax.t_next, bay.t_next), st_b);
+        const float bmax = block_max_[static_cast<std::size_t>(bj) * bnx_ + bi];
+        const float za = oz + ta * dz, zb = oz + tb * dz;
+        if (std::min(za, zb) <= bmax) {
+          float ts = ta;
+          if (dz < 0.f && za > bmax) ts = (bmax - oz) * inv_dz;
+          // Fine march through this block's cells from ts to tb.
+          const int ci0 = bi * kBlock, ci1 = std::min(ci0 + kBlock, ncx) - 1;
+          const int cj0 = bj * kBlock, cj1 = std::min(cj0 + kBlock, ncy) - 1;
+          int i = std::clamp(floor_int(gx + ts * gdx), ci0, ci1);
+          int j = std::clamp(floor_int(gy + ts * gdy), cj0, cj1);
+          Axis ax, ay;
+          ax.init(gx, gdx, inv_gdx, ts, i);
+          ay.init(gy, gdy, inv_gdy, ts, j);
+          float sa = ts, fa = 0.f;
+          bool have_fa = false;
+          for (;;) {
+            const float sb = std::min(std::min(ax.t_next, ay.t_next), tb);
+            const float cmax = cell_max_[static_cast<std::size_t>(j) * ncx + i];
+            const float zsa = oz + sa * dz, zsb = oz + sb * dz;
+            if (std::min(zsa, zsb) <= cmax) {
+              const float* h0 = &h_[static_cast<std::size_t>(j) * nx_ + i];
+              const float* h1 = h0 + nx_;
+              const float h00 = h0[0], h10 = h0[1], h01 = h1[0], h11 = h1[1];
+              const float fi = static_cast<float>(i), fj = static_cast<float>(j);
+              auto f_at = [&](float s, float z, float* px, float* py) {
+                const float u = clamp01(gx + s * gdx - fi), v = clamp01(gy + s * gdy - fj);
+                *px = u;
+                *py = v;
+                const float a = h00 + (h10 - h00) * u, b = h01 + (h11 - h01) * u;
+                return z - (a + (b - a) * v);
+              };
+              float ua, va, ub, vb;
+              if (!have_fa) fa = f_at(sa, zsa, &ua, &va);
+              const float fb = f_at(sb, zsb, &ub, &vb);
+              if (fa <= 0.f || fb <= 0.f) {
+                const float w = fa <= 0.f ? 0.f : fa / (fa - fb);
+                const float t = sa + (sb - sa) * w;
+                hit->t = t;
+                hit->x = ox + t * dx;
+                hit->y = oy + t * dy;
+                hit->z = oz + t * dz;
+                hit->i = i;
+                hit->j = j;
+                hit->fx = clamp01(gx + t * gdx - fi);
+                hit->fy = clamp01(gy + t * gdy - fj);
+                return true;
+              }
+              fa = fb;
+              have_fa = true;
+            } else {
+              have_fa = false;
+            }
+            if (sb >= tb) break;
+            if (ax.t_next <= ay.t_next) {
+              i += ax.step;
+              ax.t_next += ax.t_delta;
+              if (i < ci0 || i > ci1) break;
+            } else {
+              j += ay.step;
+              ay.t_next += ay.t_delta;
+              if (j < cj0 || j > cj1) break;
+            }
+            sa = sb;
           }
-          fa = fb;
-          have_fa = true;
-        } else {
-          have_fa = false;
         }
-        if (sb >= tb) break;
-        if (ax.t_next <= ay.t_next) {
-          i += ax.step;
-          ax.t_next += ax.t_delta;
-          if (i < ci0 || i > ci1) break;
+        if (tb >= st_b) break;
+        if (bax.t_next <= bay.t_next) {
+          bi += bax.step;
+          bax.t_next += bax.t_delta;
+          if (bi < bi0 || bi > bi1) break;
         } else {
-          j += ay.step;
-          ay.t_next += ay.t_delta;
-          if (j < cj0 || j > cj1) break;
+          bj += bay.step;
+          bay.t_next += bay.t_delta;
+          if (bj < bj0 || bj > bj1) break;
         }
-        sa = sb;
+        ta = tb;
       }
     }
-    if (tb >= t1) break;
-    if (bax.t_next <= bay.t_next) {
-      bi += bax.step;
-      bax.t_next += bax.t_delta;
-      if (bi < 0 || bi >= bnx_) break;
+    if (st_b >= t1) break;
+    if (sax.t_next <= say.t_next) {
+      si += sax.step;
+      sax.t_next += sax.t_delta;
+      if (si < 0 || si >= snx_) break;
     } else {
-      bj += bay.step;
-      bay.t_next += bay.t_delta;
-      if (bj < 0 || bj >= bny_) break;
+      sj += say.step;
+      say.t_next += say.t_delta;
+      if (sj < 0 || sj >= sny_) break;
     }
-    ta = tb;
+    sa_t = st_b;
   }
   return false;
 }

@@ -427,6 +427,14 @@ Status World::build(const Scenario& s) {
       zmin_ = std::min(zmin_, lo);
       zmax_ = std::max(zmax_, m);
     }
+  snx_ = (bnx_ - 1) / kSuper + 1;
+  sny_ = (bny_ - 1) / kSuper + 1;
+  super_max_.assign(static_cast<std::size_t>(snx_) * sny_, -1e30f);
+  for (int j = 0; j < bny_; ++j)
+    for (int i = 0; i < bnx_; ++i) {
+      float& m = super_max_[static_cast<std::size_t>(j / kSuper) * snx_ + i / kSuper];
+      m = std::max(m, block_max_[static_cast<std::size_t>(j) * bnx_ + i]);
+    }
   return Status::ok();
 }
 

@@ -3,7 +3,8 @@
 //
 // Vertex (i, j) sits at world (x0 + i * cell, y0 + j * cell). Heights between vertices are
 // bilinear, so planes (floors, ramps) are represented exactly. A coarse grid of 16 x 16 cells
-// holds the maximum height of each block so that rays skip empty space.
+// holds the maximum height of each block, and a grid of 8 x 8 blocks the maximum of those,
+// so that rays skip empty space.
 #pragma once
 
 #include <cstdint>
@@ -29,7 +30,8 @@ struct Hit {
 
 class World {
  public:
-  static constexpr int kBlock = 16;
+  static constexpr int kBlock = 16;  // cells per block side
+  static constexpr int kSuper = 8;   // blocks per super-block side
 
   Status build(const Scenario& scenario);
 
@@ -66,6 +68,8 @@ class World {
   std::vector<float> cell_max_;  // (nx-1) x (ny-1)
   std::vector<float> block_max_;
   int bnx_ = 0, bny_ = 0;
+  std::vector<float> super_max_;
+  int snx_ = 0, sny_ = 0;
   std::vector<std::uint8_t> cls_, flags_, palette_;
   std::vector<std::uint16_t> object_;  // 0 = terrain, else obstacle index + 1
   std::vector<std::uint8_t> rgb_;      // 3 per vertex, shaded
