@@ -93,6 +93,8 @@ Status Assessor::configure(const GridMap* grid, const Config& c) {
   block_table_.assign(cap, -1);
   block_mask_ = cap - 1;
   tiles_adopted_ = 0;
+  grid_generation_ = grid->generation();
+  pool_tiles_ = max_tiles;
   rank_blocks_.assign(max_tiles, Ranked{});
   rank_tiles_.assign(kBlockSide * kBlockSide, Ranked{});
 
@@ -112,7 +114,7 @@ double Assessor::j_un_of_layer(std::uint16_t v) const {
 
 std::uint16_t Assessor::layer(std::int32_t x, std::int32_t y) const {
   const std::int32_t s = grid_->find_tile(GridMap::tile_of(x), GridMap::tile_of(y));
-  if (s < 0 || s >= tiles_adopted_) return 0;
+  if (s < 0 || s >= tiles_adopted_ || grid_->generation() != grid_generation_) return 0;
   return layer_[std::int64_t{s} * kTileCells + GridMap::local_of(y) * kTileSide +
                 GridMap::local_of(x)];
 }
@@ -135,6 +137,19 @@ std::int32_t Assessor::find_or_add_block(std::int32_t bx, std::int32_t by) {
   std::fill(std::begin(blk.tiles), std::end(blk.tiles), -1);
   block_table_[i] = b;
   return b;
+}
+
+bool Assessor::follow_grid() {
+  if (grid_->generation() == grid_generation_) return true;
+  if (grid_->config().max_tiles != pool_tiles_ || grid_->config().cell_size_m != cell_m_)
+    return false;
+  // Same shape, new content: forget every tile and block, then rebuild from scratch.
+  grid_generation_ = grid_->generation();
+  tiles_adopted_ = 0;
+  num_blocks_ = 0;
+  std::fill(block_table_.begin(), block_table_.end(), -1);
+  recompute_all();
+  return true;
 }
 
 void Assessor::adopt_new_tiles() {
@@ -243,6 +258,10 @@ void Assessor::rescan_block(std::int32_t b) {
 }
 
 void Assessor::apply(const GridDelta& delta) {
+  if (grid_->generation() != grid_generation_) {
+    follow_grid();  // includes a full recomputation
+    return;
+  }
   adopt_new_tiles();
   num_dirty_tiles_ = 0;
   if (!delta.box.empty()) {
@@ -288,6 +307,10 @@ void Assessor::finish_dirty() {
 }
 
 void Assessor::recompute_all() {
+  if (grid_->generation() != grid_generation_) {
+    follow_grid();
+    return;
+  }
   adopt_new_tiles();
   num_dirty_tiles_ = 0;
   for (std::int32_t s = 0; s < tiles_adopted_; ++s) {
@@ -352,6 +375,7 @@ void Assessor::scan_tile(std::int32_t slot, const Eigen::Vector3d& drone_W, doub
 }
 
 LandingSite Assessor::best(const Eigen::Vector3d& drone_W) {
+  if (!follow_grid()) return LandingSite{};
   adopt_new_tiles();
   const double off = patch_k_ * 0.5 - half_;
   const double weight_d = config_.alpha + config_.gamma_energy;

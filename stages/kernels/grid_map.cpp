@@ -98,6 +98,7 @@ Status GridMap::configure(const Config& c) {
   table_mask_ = cap - 1;
   scratch_.reset(new Sample[c.max_points_per_frame]);
   num_tiles_ = 0;
+  ++generation_;
   tiles_box_ = CellBox{};
   frame_ = 0;
   points_dropped_ = 0;

@@ -114,6 +114,23 @@ TEST_F(AssessTest, ThresholdBoundaryDecidesCandidacy) {
   EXPECT_EQ(s.centre, (CellIndex{2, 2}));
 }
 
+TEST_F(AssessTest, FollowsAReconfiguredGrid) {
+  fill(grid, 0, 0, 10, 10, safe);
+  assess();
+  ASSERT_TRUE(assessor.best(Eigen::Vector3d(0.5, 0.5, 2)).found);
+  ASSERT_TRUE(grid.configure(grid.config()));  // as load_map does
+  EXPECT_EQ(assessor.layer(5, 5), 0);
+  fill(grid, 100, 100, 110, 110, safe);  // new content, no delta: the rebuild must see it
+  const LandingSite s = assessor.best(Eigen::Vector3d(0.5, 0.5, 2));
+  ASSERT_TRUE(s.found);
+  EXPECT_EQ(s.centre, (CellIndex{105, 105}));
+  GridMap::Config other = grid.config();
+  other.max_tiles = 8;
+  ASSERT_TRUE(grid.configure(other));
+  fill(grid, 0, 0, 10, 10, safe);
+  EXPECT_FALSE(assessor.best(Eigen::Vector3d(0.5, 0.5, 2)).found);  // needs configure()
+}
+
 TEST_F(AssessTest, SiteStillSafeFollowsTheMap) {
   fill(grid, 0, 0, 10, 10, safe);
   assess();

@@ -36,6 +36,9 @@
 //            tiles near the optimum.
 //   Memory   2 B per pool cell (reserved with the grid's max_tiles) + 1 KiB per block +
 //            window scratch ≈ 9 B · (max_chunk + 2(R + C))².
+//   Reload   when the grid is reconfigured (e.g. load_map), the next call rebuilds the whole
+//            assessment (one full recomputation); if its max_tiles or cell size changed,
+//            nothing is found until configure() is called again.
 //   Threads  not thread-safe. apply() and best() do not allocate, lock or throw.
 #pragma once
 
@@ -116,6 +119,7 @@ class Assessor {
   };
 
   void adopt_new_tiles();
+  bool follow_grid();  // false while the grid's shape no longer matches the pools
   void process_box(const CellBox& changed);
   void rescan_tile(std::int32_t slot);
   void rescan_block(std::int32_t block);
@@ -143,6 +147,8 @@ class Assessor {
   std::vector<std::int32_t> block_table_;
   std::uint32_t block_mask_ = 0;
   std::int32_t tiles_adopted_ = 0;
+  std::uint64_t grid_generation_ = 0;
+  std::int32_t pool_tiles_ = 0;
   // Window scratch.
   int window_side_ = 0;
   std::vector<std::uint8_t> bad_;

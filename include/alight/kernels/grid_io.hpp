@@ -22,7 +22,8 @@
 // p_clamp_max, occupied at p_clamp_min, the rest unknown; scale → p(safe) = 1 − occupancy
 // (clamped to the grid's clamp range), 205 = unknown. Errors name the file and line or key.
 // load_map() replaces the grid's content (it reconfigures the grid with its own config);
-// call Assessor::recompute_all() afterwards. Not for the hot path: these allocate.
+// an Assessor bound to the grid rebuilds itself on its next call (see assess.hpp). Not for the hot
+// path: these allocate.
 #pragma once
 
 #include <string>

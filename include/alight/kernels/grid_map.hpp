@@ -182,6 +182,8 @@ class GridMap {
 
   // ---- counters ----
   std::uint64_t frame() const { return frame_; }
+  // Incremented by every configure(): lets readers notice that the map was replaced.
+  std::uint64_t generation() const { return generation_; }
   std::uint64_t points_dropped() const { return points_dropped_; }
   std::uint64_t points_refused() const { return points_refused_; }
 
@@ -212,6 +214,7 @@ class GridMap {
   std::int32_t num_tiles_ = 0;
   CellBox tiles_box_;
   std::uint64_t frame_ = 0;
+  std::uint64_t generation_ = 0;
   std::uint64_t points_dropped_ = 0;
   std::uint64_t points_refused_ = 0;
 };
