@@ -148,28 +148,24 @@ bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, Hit
               have_fa = false;
             }
             if (sb >= tb) break;
-            if (ax.t_next <= ay.t_next) {
-              i += ax.step;
-              ax.t_next += ax.t_delta;
-              if (i < ci0 || i > ci1) break;
-            } else {
-              j += ay.step;
-              ay.t_next += ay.t_delta;
-              if (j < cj0 || j > cj1) break;
-            }
+            // Branch-free step: which axis crosses first is unpredictable.
+            const bool step_x = ax.t_next <= ay.t_next;
+            i += step_x ? ax.step : 0;
+            j += step_x ? 0 : ay.step;
+            ax.t_next += step_x ? ax.t_delta : 0.f;
+            ay.t_next += step_x ? 0.f : ay.t_delta;
+            if (i < ci0 || i > ci1 || j < cj0 || j > cj1) break;
             sa = sb;
           }
         }
         if (tb >= st_b) break;
-        if (bax.t_next <= bay.t_next) {
-          bi += bax.step;
-          bax.t_next += bax.t_delta;
-          if (bi < bi0 || bi > bi1) break;
-        } else {
-          bj += bay.step;
-          bay.t_next += bay.t_delta;
-          if (bj < bj0 || bj > bj1) break;
-        }
+        // Branch-free step: which axis crosses first is unpredictable.
+        const bool step_x = bax.t_next <= bay.t_next;
+        bi += step_x ? bax.step : 0;
+        bj += step_x ? 0 : bay.step;
+        bax.t_next += step_x ? bax.t_delta : 0.f;
+        bay.t_next += step_x ? 0.f : bay.t_delta;
+        if (bi < bi0 || bi > bi1 || bj < bj0 || bj > bj1) break;
         ta = tb;
       }
     }
