@@ -93,7 +93,8 @@ struct GridDelta {
     num_tiles = 0;
     tiles_overflow = false;
   }
-  // Records one changed cell of tile `slot`. Calls for one slot must be contiguous.
+  // Records one changed cell of tile `slot`. Consecutive calls for one slot share an entry;
+  // interleaved slots only cost extra entries (and, past kMaxTiles, the overflow fallback).
   void add(std::int32_t slot, std::int32_t x, std::int32_t y);
 };
 
