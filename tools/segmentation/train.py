@@ -77,6 +77,8 @@ def main():
     p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-frames", type=int, default=None, help="per dataset directory")
+    p.add_argument("--init", default=None, help="start from this checkpoint's weights "
+                   "(fine-tuning, as the paper's second stage)")
     a = p.parse_args()
 
     torch.set_num_threads(a.threads)
@@ -97,6 +99,13 @@ def main():
           f"width {a.width}, {a.threads} thread(s)", flush=True)
 
     model = BiSeNetV2(num_classes, a.width, boosters=True)
+    if a.init:
+        init = torch.load(a.init, map_location="cpu")
+        if init["width"] != a.width or init["num_classes"] != num_classes:
+            sys.exit(f"train: --init {a.init} has width {init['width']}, "
+                     f"{init['num_classes']} classes")
+        model.load_state_dict(init["model"])
+        print(f"train: starting from {a.init} ({init['iters']} iterations)", flush=True)
     params = sum(p.numel() for p in model.parameters())
     opt = torch.optim.SGD(model.parameters(), lr=a.lr, momentum=a.momentum,
                           weight_decay=a.weight_decay)
