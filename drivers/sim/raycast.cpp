@@ -103,6 +103,22 @@ bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, Hit
           // Fine march through this block's cells from ts to tb.
           const int ci0 = bi * kBlock, ci1 = std::min(ci0 + kBlock, ncx) - 1;
           const int cj0 = bj * kBlock, cj1 = std::min(cj0 + kBlock, ncy) - 1;
+          const float bmin = block_min_[static_cast<std::size_t>(bj) * bnx_ + bi];
+          if (bmin == bmax && dz < 0.f && za >= bmax) {
+            // A flat block (all heights equal): the hit is where the ray meets its plane.
+            if (ts <= tb) {
+              const float px = gx + ts * gdx, py = gy + ts * gdy;
+              hit->t = ts;
+              hit->x = ox + ts * dx;
+              hit->y = oy + ts * dy;
+              hit->z = oz + ts * dz;
+              hit->i = std::clamp(floor_int(px), ci0, ci1);
+              hit->j = std::clamp(floor_int(py), cj0, cj1);
+              hit->fx = clamp01(px - static_cast<float>(hit->i));
+              hit->fy = clamp01(py - static_cast<float>(hit->j));
+              return true;
+            }
+          }
           int i = std::clamp(floor_int(gx + ts * gdx), ci0, ci1);
           int j = std::clamp(floor_int(gy + ts * gdy), cj0, cj1);
           Axis ax, ay;

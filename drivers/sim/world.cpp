@@ -413,6 +413,7 @@ Status World::build(const Scenario& s) {
   bnx_ = (nx_ - 2) / kBlock + 1;
   bny_ = (ny_ - 2) / kBlock + 1;
   block_max_.assign(static_cast<std::size_t>(bnx_) * bny_, -1e30f);
+  block_min_.assign(static_cast<std::size_t>(bnx_) * bny_, 1e30f);
   zmin_ = 1e30f;
   zmax_ = -1e30f;
   for (int j = 0; j + 1 < ny_; ++j)
@@ -422,8 +423,9 @@ Status World::build(const Scenario& s) {
       const float lo = std::min(std::min(h_[index(i, j)], h_[index(i + 1, j)]),
                                 std::min(h_[index(i, j + 1)], h_[index(i + 1, j + 1)]));
       cell_max_[static_cast<std::size_t>(j) * (nx_ - 1) + i] = m;
-      float& b = block_max_[static_cast<std::size_t>(j / kBlock) * bnx_ + i / kBlock];
-      b = std::max(b, m);
+      const std::size_t bk = static_cast<std::size_t>(j / kBlock) * bnx_ + i / kBlock;
+      block_max_[bk] = std::max(block_max_[bk], m);
+      block_min_[bk] = std::min(block_min_[bk], lo);
       zmin_ = std::min(zmin_, lo);
       zmax_ = std::max(zmax_, m);
     }

@@ -66,7 +66,7 @@ class World {
   float zmin_ = 0, zmax_ = 0;
   std::vector<float> h_;
   std::vector<float> cell_max_;  // (nx-1) x (ny-1)
-  std::vector<float> block_max_;
+  std::vector<float> block_max_, block_min_;
   int bnx_ = 0, bny_ = 0;
   std::vector<float> super_max_;
   int snx_ = 0, sny_ = 0;

@@ -42,9 +42,9 @@ namespace alight::drivers {
 // PNG value 255 = safe, 0 = unsafe. A cell is safe iff every height-map sample in it (samples
 // at x in [ix * cell_m, (ix + 1) * cell_m), same in y) is of a safe class (is_safe_class) and
 // belongs to the terrain (no obstacle), and the least-squares plane through those samples has
-// slope <= max_slope_deg and largest residual (roughness) <= max_roughness_m. The YAML beside the PNG (write_ground_truth) holds cell_m,
-// ix0, iy0, cols, rows, origin_m (world x, y of the lower-left corner of the grid), the
-// thresholds, the encoding and safe/unsafe counts.
+// slope <= max_slope_deg and largest residual (roughness) <= max_roughness_m. The YAML beside the
+// PNG (write_ground_truth) holds cell_m, ix0, iy0, cols, rows, origin_m (world x, y of the
+// lower-left corner of the grid), the thresholds, the encoding and safe/unsafe counts.
 struct GroundTruthMap {
   double cell_m = 0.1;
   int ix0 = 0, iy0 = 0, cols = 0, rows = 0;
