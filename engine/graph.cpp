@@ -394,6 +394,15 @@ Status Graph::build(GraphSpec spec, const StageRegistry& registry, std::unique_p
     n.thread_index = it->second;
     tg.nodes.push_back(i);
   }
+  for (const auto& es : spec.edges) {
+    Node& from = *g->nodes_[index[es.from_node]];
+    Node& to = *g->nodes_[index[es.to_node]];
+    if (to.stage->find_input(es.to_port)->needs_producer_thread() &&
+        from.thread_index != to.thread_index)
+      return err(es.loc,
+                 "edge: %s reads state its producer keeps in place; put '%s' on thread '%s'",
+                 es.to_node + "." + es.to_port, es.to_node, from.thread);
+  }
   for (auto& n : g->nodes_)
     for (auto* in : n->stage->inputs())
       if (in->connected()) in->edge()->consumer_wake = g->threads_[n->thread_index].wake.get();

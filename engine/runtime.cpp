@@ -91,6 +91,7 @@ Status Runtime::run(const RunOptions& options, const std::atomic<bool>* external
     StartContext sc;
     sc.node_name_ = &n.name;
     sc.deterministic_ = options_.deterministic;
+    sc.board_ = &board_;
     Status s = n.stage->start(sc);
     if (!s.is_ok()) {
       for (int j : graph_.topo_order()) {

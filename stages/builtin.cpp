@@ -1,11 +1,25 @@
 #include "alight/stages/builtin.hpp"
 
 #include "alight/engine/testing_stages.hpp"
+#include "alight/stages/geometry_stages.hpp"
+#include "alight/stages/map_stages.hpp"
+#include "alight/stages/perception_stages.hpp"
 
 namespace alight::stages {
 
-void register_builtin_stages(engine::StageRegistry& registry) {
-  engine::testing::register_testing_stages(registry);
+void register_builtin_stages(engine::StageRegistry& r) {
+  engine::testing::register_testing_stages(r);
+  r.add<SegmentStage>("segment", "BiSeNetV2 semantic labels of the RGB image (or ground truth)");
+  r.add<DisparityStage>("disparity", "rectification + StereoSGBM, or disparity from depth");
+  r.add<CloudStage>("cloud", "disparity to points in S, labelled through K_rgb * T_RGB_S");
+  r.add<VoxelStage>("voxel", "voxel-grid centroid downsampling");
+  r.add<OutliersStage>("outliers", "statistical outlier removal");
+  r.add<MlsStage>("mls", "moving least squares smoothing");
+  r.add<PlanesStage>("planes", "RANSAC planes in W with slope and roughness limits");
+  r.add<GridStage>("grid", "the growing 2D log-odds map of safe cells");
+  r.add<AssessStage>("assess", "landing-patch search with J = alpha*J_d + beta/J_un");
+  r.add<MapReportStage>("map_report", "saves and renders the map, scores it against truth");
+  r.add<PlanStage>("plan", "min-snap approach and descent to the final site");
 }
 
 }  // namespace alight::stages

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "alight/drivers/driver_stages.hpp"
 #include "alight/engine/graph.hpp"
 #include "alight/engine/runtime.hpp"
 #include "alight/stages/builtin.hpp"
@@ -49,6 +50,7 @@ int run_main(int argc, char** argv) {
     if (s.is_ok()) s = engine::apply_param_override(spec, set);
   engine::StageRegistry registry;
   stages::register_builtin_stages(registry);
+  drivers::register_driver_stages(registry);
   std::unique_ptr<engine::Graph> graph;
   if (s.is_ok()) s = engine::Graph::build(std::move(spec), registry, &graph);
   if (!s.is_ok()) {

@@ -72,6 +72,10 @@ class InputBase : public PortBase {
             PortRequirement req);
   bool required() const { return required_; }
   bool connected() const { return edge_ != nullptr; }
+  // The message refers to state its producer keeps in place (e.g. the grid's map), so the
+  // two stages must share a thread; Graph::build checks it.
+  void set_needs_producer_thread() { needs_producer_thread_ = true; }
+  bool needs_producer_thread() const { return needs_producer_thread_; }
   Edge* edge() const { return edge_; }
   void bind(Edge* e) { edge_ = e; }
 
@@ -96,6 +100,7 @@ class InputBase : public PortBase {
   bool has_staged_ = false;
   Edge* edge_ = nullptr;
   bool required_ = true;
+  bool needs_producer_thread_ = false;
 };
 
 template <class T>

@@ -85,6 +85,7 @@ class Runtime {
   void request_stop() { stop_requested_.store(true, std::memory_order_release); }
   const RunSummary& summary() const { return summary_; }
   const Clock& clock() const { return *clock_; }
+  const Blackboard& board() const { return board_; }
 
  private:
   struct ThreadState {
@@ -118,6 +119,7 @@ class Runtime {
   std::vector<std::atomic<std::uint64_t>> stuck_per_node_;
   std::atomic<std::uint64_t> frames_{0};
   RunSummary summary_;
+  Blackboard board_;
   std::vector<std::string> warnings_;
   std::mutex warn_mutex_;
   std::atomic<bool> warned_privilege_{false};

@@ -11,7 +11,10 @@
 // input holds a message of the same frame (seq); optional inputs contribute what they hold.
 #pragma once
 
+#include <map>
+#include <memory>
 #include <string>
+#include <typeindex>
 #include <vector>
 
 #include "alight/engine/clock.hpp"
@@ -44,16 +47,43 @@ class Context {
   const std::string* node_name_ = nullptr;
 };
 
+// Static data that flows along the graph at start time, before any frame: a source puts
+// its camera calibration (or a simulator its ground truth) here in its start(), and stages
+// downstream read it in theirs. start() runs in topological order, so producers come first.
+class Blackboard {
+ public:
+  template <class T>
+  void put(const std::string& key, std::shared_ptr<const T> value) {
+    items_[key] = Item{std::type_index(typeid(T)), std::move(value)};
+  }
+  // Null when the key is absent or holds another type.
+  template <class T>
+  std::shared_ptr<const T> get(const std::string& key) const {
+    auto it = items_.find(key);
+    if (it == items_.end() || it->second.type != std::type_index(typeid(T))) return nullptr;
+    return std::static_pointer_cast<const T>(it->second.value);
+  }
+
+ private:
+  struct Item {
+    std::type_index type = std::type_index(typeid(void));
+    std::shared_ptr<const void> value;
+  };
+  std::map<std::string, Item> items_;
+};
+
 class StartContext {
  public:
   const std::string& node_name() const { return *node_name_; }
   bool deterministic() const { return deterministic_; }
+  Blackboard& board() const { return *board_; }
 
  private:
   friend class Runtime;
   friend class StageHarness;
   const std::string* node_name_ = nullptr;
   bool deterministic_ = false;
+  Blackboard* board_ = nullptr;
 };
 
 class Stage {

@@ -1,0 +1,114 @@
+// Geometric filtering of the safe points (paper §Geometric Information): voxel-grid
+// downsampling, statistical outlier removal, MLS smoothing, and RANSAC planes in the world
+// frame with slope and roughness limits. Thin adapters over stages/kernels.
+#pragma once
+
+#include "alight/engine/stage.hpp"
+#include "alight/kernels/moving_least_squares.hpp"
+#include "alight/kernels/ransac_plane.hpp"
+#include "alight/kernels/statistical_outlier_removal.hpp"
+#include "alight/kernels/voxel_grid.hpp"
+#include "alight/stages/messages.hpp"
+
+namespace alight::stages {
+
+// Capacity of every cloud message and kernel buffer (points per frame).
+inline constexpr std::size_t kMaxCloudPoints = 1 << 18;
+
+// voxel — centroid per occupied voxel.
+//   inputs: in (Cloud)  outputs: out (Cloud)
+//   params: leaf_size_m (0.1, the paper's), min_points_per_voxel (1)
+//   example: {name: voxel, stage: voxel, params: {leaf_size_m: 0.1}}
+class VoxelStage final : public engine::Stage {
+ public:
+  struct Config {
+    double leaf_size_m = 0.1;
+    int min_points_per_voxel = 1;
+  };
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status start(engine::StartContext&) override;
+  Status process(engine::Context& ctx) override;
+  engine::Input<Cloud> in{this, "in"};
+  engine::Output<Cloud> out{this, "out"};
+
+ private:
+  kernels::VoxelGrid kernel_;
+};
+
+// outliers — statistical outlier removal: drops points whose mean distance to their
+// mean_k nearest neighbours exceeds the global mean + stddev_mul·σ.
+//   inputs: in (Cloud)  outputs: out (Cloud)
+//   params: mean_k (10), stddev_mul (1.0)
+class OutliersStage final : public engine::Stage {
+ public:
+  struct Config {
+    int mean_k = 10;
+    double stddev_mul = 1.0;
+  };
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status start(engine::StartContext&) override;
+  Status process(engine::Context& ctx) override;
+  engine::Input<Cloud> in{this, "in"};
+  engine::Output<Cloud> out{this, "out"};
+
+ private:
+  kernels::StatisticalOutlierRemoval kernel_;
+};
+
+// mls — moving least squares smoothing (PCL's SIMPLE projection).
+//   inputs: in (Cloud)  outputs: out (Cloud)
+//   params: search_radius_m (0.25: a few 0.1 m voxels), polynomial_order (2)
+//   degrade: passes points through unsmoothed when the node is told to degrade
+class MlsStage final : public engine::Stage {
+ public:
+  struct Config {
+    double search_radius_m = 0.25;
+    int polynomial_order = 2;
+  };
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status start(engine::StartContext&) override;
+  Status process(engine::Context& ctx) override;
+  engine::Input<Cloud> in{this, "in"};
+  engine::Output<Cloud> out{this, "out"};
+
+ private:
+  kernels::MovingLeastSquares kernel_;
+};
+
+// planes — moves the points into the world frame (T_W_B · T_B_S) and extracts planes
+// within max_slope_deg of horizontal. A safe point is an inlier (within
+// distance_threshold_m) of such a plane; every other point, and every unsafe-class point,
+// becomes unsafe evidence.
+//   inputs:  safe (Cloud in S), unsafe (Cloud in S)
+//   outputs: evidence (Evidence in W)
+//   params:  max_slope_deg (15), distance_threshold_m (0.05), max_planes (3),
+//            min_inliers (10), max_iterations (200), seed
+class PlanesStage final : public engine::Stage {
+ public:
+  struct Config {
+    double max_slope_deg = 15.0;
+    double distance_threshold_m = 0.05;
+    int max_planes = 3;
+    int min_inliers = 10;
+    int max_iterations = 200;
+    std::int64_t seed = 7;
+  };
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status start(engine::StartContext& sc) override;
+  Status process(engine::Context& ctx) override;
+  engine::Input<Cloud> safe{this, "safe"};
+  engine::Input<Cloud> unsafe{this, "unsafe"};
+  engine::Output<Evidence> evidence{this, "evidence"};
+
+ private:
+  Config config_;
+  kernels::RansacPlanes ransac_;
+  kernels::PointCloud world_;
+  Transform T_B_S_ = Transform::Identity();
+};
+
+}  // namespace alight::stages

@@ -1,0 +1,161 @@
+// The safe-landing map, the landing-site choice, the map report and the landing plan.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "alight/engine/reporter.hpp"
+#include "alight/engine/stage.hpp"
+#include "alight/kernels/assess.hpp"
+#include "alight/kernels/grid_eval.hpp"
+#include "alight/kernels/grid_map.hpp"
+#include "alight/kernels/min_snap.hpp"
+#include "alight/stages/messages.hpp"
+
+namespace alight::stages {
+
+// grid — the growing 2D map of 0.1 m cells with OctoMap-style log-odds of "safe".
+//   inputs:  evidence (Evidence in W)
+//   outputs: update (GridUpdate: the frame's GridDelta and a pointer to the map)
+//   params:  cell_size_m (0.1), max_tiles (4096 tiles of 64x64 cells = 0.17 km^2),
+//            p_hit (0.7), p_miss (0.4), p_clamp_min (0.1192), p_clamp_max (0.971),
+//            p_safe_threshold (0.95)
+//   full:    beyond max_tiles new cells are refused and counted (see grid_map.hpp)
+//   memory:  max_tiles x 16 KiB, reserved in configure()
+//   publishes on the board: "grid_map" (the map, for assess and map_report on this thread)
+class GridStage final : public engine::Stage {
+ public:
+  struct Config {
+    double cell_size_m = 0.1;
+    int max_tiles = 4096;
+    double p_hit = 0.7;
+    double p_miss = 0.4;
+    double p_clamp_min = 0.1192;
+    double p_clamp_max = 0.971;
+    double p_safe_threshold = 0.95;
+  };
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status start(engine::StartContext& sc) override;
+  Status process(engine::Context& ctx) override;
+  engine::Input<Evidence> evidence{this, "evidence"};
+  engine::Output<GridUpdate> update{this, "update"};
+  const kernels::GridMap& map() const { return *map_; }
+
+ private:
+  std::shared_ptr<kernels::GridMap> map_ = std::make_shared<kernels::GridMap>();
+};
+
+// assess — incremental landing-patch search with J = alpha*J_d + beta/J_un.
+//   inputs:  update (GridUpdate; must run on the grid's thread)
+//   outputs: site (Site, published whenever the best site changes)
+//   params:  drone_diameter_m (0.27), patch_scale (1.85), alpha (0.65), beta (0.35),
+//            gamma_energy (0, off), j_un_cap_m (2.0)
+//   report:  the final site and its cost terms
+class AssessStage final : public engine::Stage, public engine::Reporter {
+ public:
+  struct Config {
+    double drone_diameter_m = 0.27;
+    double patch_scale = 1.85;
+    double alpha = 0.65;
+    double beta = 0.35;
+    double gamma_energy = 0.0;
+    double j_un_cap_m = 2.0;
+  };
+  AssessStage() { update.set_needs_producer_thread(); }
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status start(engine::StartContext& sc) override;
+  Status process(engine::Context& ctx) override;
+  std::string report_text() const override;
+  std::string report_json() const override;
+  engine::Input<GridUpdate> update{this, "update"};
+  engine::Output<Site> site{this, "site"};
+  const kernels::LandingSite& best() const { return best_; }
+
+ private:
+  Config config_;
+  kernels::Assessor assessor_;
+  kernels::LandingSite best_;
+  Eigen::Vector3d drone_W_ = Eigen::Vector3d::Zero();
+  std::uint64_t changes_ = 0;
+};
+
+// map_report — a sink that keeps the drone's path and, at the end of the run, saves the
+// map (map_server PGM + YAML), renders it as PNG with the site and path, and scores it
+// against the simulator's ground truth (board key "ground_truth") when there is one.
+//   inputs:  update (GridUpdate; on the grid's thread), site (Site, optional)
+//   params:  out_dir (directory for map.yaml/map.pgm/map.png), scale (px per cell),
+//            overflown_radius_m (1.5): accuracy is scored over the cells within this
+//            distance of the drone's path (the overflown area); unknown counts as unsafe
+//   also:    counts ground-truth-unsafe cells inside every patch assess ever chose
+class MapReportStage final : public engine::Stage, public engine::Reporter {
+ public:
+  struct Config {
+    std::string out_dir = "out/landing";
+    int scale = 4;
+    double overflown_radius_m = 1.5;
+  };
+  MapReportStage() { update.set_needs_producer_thread(); }
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status start(engine::StartContext& sc) override;
+  Status process(engine::Context& ctx) override;
+  void stop() override;
+  std::string report_text() const override;
+  std::string report_json() const override;
+  engine::Input<GridUpdate> update{this, "update"};
+  engine::Input<Site> site{this, "site", engine::PortRequirement::kOptional};
+
+  bool scored() const { return scored_; }
+  const kernels::MapScore& score() const { return score_; }
+  std::int64_t false_safe_in_patch() const { return false_safe_in_patch_; }
+
+ private:
+  Config config_;
+  const kernels::GridMap* map_ = nullptr;
+  std::shared_ptr<const TruthMap> truth_;
+  std::vector<Eigen::Vector2d> path_;
+  std::vector<kernels::CellBox> chosen_patches_;
+  kernels::LandingSite site_;
+  Eigen::Vector3d drone_W_ = Eigen::Vector3d::Zero();
+  kernels::MapScore score_;
+  bool scored_ = false;
+  std::int64_t false_safe_in_patch_ = -1;
+  std::string files_, error_;
+};
+
+// plan — when the mission ends (the stream stops), plans the paper's landing: a min-snap
+// approach to a point above the latest site, then a vertical descent.
+//   inputs:  site (Site)
+//   params:  cruise_height_m (2.0), max_speed_mps (1.5), max_accel_mps2 (1.0),
+//            descent_speed_mps (0.3)
+//   report:  the plan's duration, hover point and whether the limits were met
+class PlanStage final : public engine::Stage, public engine::Reporter {
+ public:
+  struct Config {
+    double cruise_height_m = 2.0;
+    double max_speed_mps = 1.5;
+    double max_accel_mps2 = 1.0;
+    double descent_speed_mps = 0.3;
+  };
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status process(engine::Context& ctx) override;
+  void stop() override;
+  std::string report_text() const override;
+  std::string report_json() const override;
+  engine::Input<Site> site{this, "site"};
+  const kernels::LandingPlan& plan() const { return plan_; }
+  bool planned() const { return planned_; }
+
+ private:
+  Config config_;
+  Site latest_;
+  bool have_site_ = false;
+  kernels::LandingPlan plan_;
+  bool planned_ = false;
+  std::string error_;
+};
+
+}  // namespace alight::stages

@@ -1,0 +1,207 @@
+#include "alight/stages/geometry_stages.hpp"
+
+#include <cmath>
+
+namespace alight::stages {
+
+using engine::ParamTable;
+
+namespace {
+void reserve_cloud(Cloud& c) {
+  c.points.reserve(kMaxCloudPoints);
+}
+
+// Runs a cloud-to-cloud kernel into a fresh message that keeps the frame's pose.
+template <class Kernel>
+Status run_filter(Kernel& k, engine::Input<Cloud>& in, engine::Output<Cloud>& out,
+                  const char* name) {
+  auto m = out.acquire();
+  if (!m) return Status::make(StatusCode::kResourceExhausted, "%s: pool exhausted", name);
+  const Cloud& c = in.get();
+  ALIGHT_RETURN_IF_ERROR(k.run(c.points, m->points));
+  m->pose = c.pose;
+  out.publish(std::move(m));
+  return Status::ok();
+}
+}  // namespace
+
+// --- voxel -----------------------------------------------------------------------------
+
+void VoxelStage::declare(ParamTable<Config>& t) {
+  t.add("leaf_size_m", &Config::leaf_size_m, "m", "voxel edge length", 1e-4, 100.0);
+  t.add("min_points_per_voxel", &Config::min_points_per_voxel, "points",
+        "voxels with fewer points are dropped", 1, 1e6);
+}
+Status VoxelStage::configure(const Config& c) {
+  kernels::VoxelGridConfig k;
+  k.leaf_size_m = Eigen::Vector3f::Constant(static_cast<float>(c.leaf_size_m));
+  k.min_points_per_voxel = c.min_points_per_voxel;
+  return kernel_.configure(k, kMaxCloudPoints);
+}
+Status VoxelStage::start(engine::StartContext&) {
+  out.set_slot_init(reserve_cloud);
+  return Status::ok();
+}
+Status VoxelStage::process(engine::Context&) {
+  return run_filter(kernel_, in, out, "voxel");
+}
+
+// --- outliers --------------------------------------------------------------------------
+
+void OutliersStage::declare(ParamTable<Config>& t) {
+  t.add("mean_k", &Config::mean_k, "points", "neighbours averaged per point", 1, 1000);
+  t.add("stddev_mul", &Config::stddev_mul, "", "threshold = mean + stddev_mul * sigma", 0, 100);
+}
+Status OutliersStage::configure(const Config& c) {
+  kernels::StatisticalOutlierRemovalConfig k;
+  k.mean_k = c.mean_k;
+  k.stddev_mul = c.stddev_mul;
+  return kernel_.configure(k, kMaxCloudPoints);
+}
+Status OutliersStage::start(engine::StartContext&) {
+  out.set_slot_init(reserve_cloud);
+  return Status::ok();
+}
+Status OutliersStage::process(engine::Context&) {
+  return run_filter(kernel_, in, out, "outliers");
+}
+
+// --- mls -------------------------------------------------------------------------------
+
+void MlsStage::declare(ParamTable<Config>& t) {
+  t.add("search_radius_m", &Config::search_radius_m, "m", "neighbourhood radius", 1e-4, 100.0);
+  t.add("polynomial_order", &Config::polynomial_order, "", "fitted surface order", 0, 2);
+}
+Status MlsStage::configure(const Config& c) {
+  kernels::MovingLeastSquaresConfig k;
+  k.search_radius_m = c.search_radius_m;
+  k.polynomial_order = c.polynomial_order;
+  return kernel_.configure(k, kMaxCloudPoints);
+}
+Status MlsStage::start(engine::StartContext&) {
+  out.set_slot_init(reserve_cloud);
+  return Status::ok();
+}
+Status MlsStage::process(engine::Context& ctx) {
+  if (!ctx.degraded()) return run_filter(kernel_, in, out, "mls");
+  // Degraded: smoothing is the most expendable step; pass the points through.
+  auto m = out.acquire();
+  if (!m) return Status(StatusCode::kResourceExhausted, "mls: pool exhausted");
+  const Cloud& c = in.get();
+  m->points.resize(c.points.size());
+  std::copy(c.points.x.begin(), c.points.x.end(), m->points.x.begin());
+  std::copy(c.points.y.begin(), c.points.y.end(), m->points.y.begin());
+  std::copy(c.points.z.begin(), c.points.z.end(), m->points.z.begin());
+  m->points.width = static_cast<std::uint32_t>(c.points.size());
+  m->points.height = 1;
+  m->points.origin_m = c.points.origin_m;
+  m->pose = c.pose;
+  out.publish(std::move(m));
+  return Status::ok();
+}
+
+// --- planes ----------------------------------------------------------------------------
+
+void PlanesStage::declare(ParamTable<Config>& t) {
+  t.add("max_slope_deg", &Config::max_slope_deg, "deg", "steepest landable plane", 0, 90);
+  t.add("distance_threshold_m", &Config::distance_threshold_m, "m",
+        "roughness: farthest a safe point may lie from its plane", 1e-4, 10);
+  t.add("max_planes", &Config::max_planes, "planes", "planes extracted per frame", 1, 64);
+  t.add("min_inliers", &Config::min_inliers, "points", "smallest plane kept", 3, 1e6);
+  t.add("max_iterations", &Config::max_iterations, "", "RANSAC hypotheses per plane", 1, 1e6);
+  t.add("seed", &Config::seed, "", "RANSAC seed (reproducible results)", 0, 9e18);
+}
+Status PlanesStage::configure(const Config& c) {
+  config_ = c;
+  kernels::RansacPlaneConfig k;
+  k.distance_threshold_m = c.distance_threshold_m;
+  k.max_iterations = c.max_iterations;
+  k.max_planes = c.max_planes;
+  k.min_inliers = c.min_inliers;
+  k.seed = static_cast<std::uint64_t>(c.seed);
+  k.use_axis = true;
+  k.axis = Eigen::Vector3d::UnitZ();  // world z, against gravity
+  k.axis_eps_deg = c.max_slope_deg;
+  return ransac_.configure(k, kMaxCloudPoints);
+}
+Status PlanesStage::start(engine::StartContext& sc) {
+  auto rig = sc.board().get<RigCalibration>(kBoardRig);
+  if (!rig) return Status(StatusCode::kFailedPrecondition, "no camera rig on the board (driver?)");
+  T_B_S_ = rig->T_B_S;
+  world_.reserve(kMaxCloudPoints);
+  evidence.set_slot_init([](Evidence& e) {
+    e.xy_safe.resize(2 * kMaxCloudPoints);
+    e.z_safe.resize(kMaxCloudPoints);
+    e.xy_unsafe.resize(2 * kMaxCloudPoints);
+  });
+  return Status::ok();
+}
+
+Status PlanesStage::process(engine::Context&) {
+  auto e = evidence.acquire();
+  if (!e) return Status(StatusCode::kResourceExhausted, "planes: pool exhausted");
+  const Cloud& s = safe.get();
+  const Cloud& u = unsafe.get();
+  const Eigen::Matrix4d T_W_S = (s.pose.T_W_B * T_B_S_).matrix();
+  const Eigen::Matrix3f R = T_W_S.topLeftCorner<3, 3>().cast<float>();
+  const Eigen::Vector3d t =
+      T_W_S.topRightCorner<3, 1>() + T_W_S.topLeftCorner<3, 3>() * s.points.origin_m;
+  // World coordinates relative to the drone's position keep float precision far from the
+  // origin; the evidence is written back in absolute metres.
+  const Eigen::Vector3d origin = s.pose.T_W_B.translation();
+  const Eigen::Vector3f t_rel = (t - origin).cast<float>();
+  const std::size_t n = s.points.size();
+  world_.resize(n);
+  world_.origin_m = origin;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3f p =
+        R * Eigen::Vector3f(s.points.x[i], s.points.y[i], s.points.z[i]) + t_rel;
+    world_.x[i] = p.x();
+    world_.y[i] = p.y();
+    world_.z[i] = p.z();
+  }
+  world_.width = static_cast<std::uint32_t>(n);
+  world_.height = 1;
+  ALIGHT_RETURN_IF_ERROR(ransac_.run(world_));
+
+  const auto& assignment = ransac_.assignment();
+  const double max_slope = config_.max_slope_deg * M_PI / 180.0;
+  std::int32_t ns = 0, nu = 0;
+  int accepted = 0, rejected = 0;
+  for (const auto& pl : ransac_.planes()) (pl.slope_rad <= max_slope ? accepted : rejected)++;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(world_.x[i])) continue;
+    const std::int32_t p = i < assignment.size() ? assignment[i] : -1;
+    const bool ok = p >= 0 && ransac_.planes()[p].slope_rad <= max_slope;
+    const double x = world_.x[i] + origin.x(), y = world_.y[i] + origin.y();
+    if (ok) {
+      e->xy_safe[2 * ns] = static_cast<float>(x);
+      e->xy_safe[2 * ns + 1] = static_cast<float>(y);
+      e->z_safe[ns++] = static_cast<float>(world_.z[i] + origin.z());
+    } else {
+      e->xy_unsafe[2 * nu] = static_cast<float>(x);
+      e->xy_unsafe[2 * nu++ + 1] = static_cast<float>(y);
+    }
+  }
+  // Unsafe-class points: into W, as evidence only (no plane fit).
+  const Eigen::Matrix4d T_W_Su = (u.pose.T_W_B * T_B_S_).matrix();
+  const Eigen::Matrix3d Ru = T_W_Su.topLeftCorner<3, 3>();
+  const Eigen::Vector3d tu = T_W_Su.topRightCorner<3, 1>() + Ru * u.points.origin_m;
+  const std::size_t cap = e->xy_unsafe.size() / 2;
+  for (std::size_t i = 0; i < u.points.size() && static_cast<std::size_t>(nu) < cap; ++i) {
+    const Eigen::Vector3d p =
+        Ru * Eigen::Vector3d(u.points.x[i], u.points.y[i], u.points.z[i]) + tu;
+    if (!std::isfinite(p.x()) || !std::isfinite(p.y())) continue;
+    e->xy_unsafe[2 * nu] = static_cast<float>(p.x());
+    e->xy_unsafe[2 * nu++ + 1] = static_cast<float>(p.y());
+  }
+  e->n_safe = ns;
+  e->n_unsafe = nu;
+  e->planes_accepted = accepted;
+  e->planes_rejected = rejected;
+  e->pose = s.pose;
+  evidence.publish(std::move(e));
+  return Status::ok();
+}
+
+}  // namespace alight::stages
