@@ -242,6 +242,8 @@ BENCHMARK(BM_Alight_Chain)->Unit(benchmark::kMillisecond);
 
 // One chain in this process, from reading the file on, then the process's peak RSS.
 int chain_once(const std::string& which) {
+  rusage before{};
+  getrusage(RUSAGE_SELF, &before);  // libraries loaded, no data yet
   kernels::PointCloud raw;
   const auto t0 = std::chrono::steady_clock::now();
   if (!kernels::read_pcd(input_path(), raw).is_ok()) return 1;
@@ -266,8 +268,9 @@ int chain_once(const std::string& which) {
   getrusage(RUSAGE_SELF, &ru);
   std::printf(
       "{\"chain\": \"%s\", \"inliers\": %zu, \"ms_including_read\": %.1f, "
-      "\"peak_rss_mb\": %.1f}\n",
-      which.c_str(), result, ms, ru.ru_maxrss / 1024.0);
+      "\"peak_rss_mb\": %.1f, \"rss_before_data_mb\": %.1f, \"data_peak_mb\": %.1f}\n",
+      which.c_str(), result, ms, ru.ru_maxrss / 1024.0, before.ru_maxrss / 1024.0,
+      (ru.ru_maxrss - before.ru_maxrss) / 1024.0);
   return 0;
 }
 

@@ -128,7 +128,9 @@ Status MovingLeastSquares::run(const PointCloud& in, PointCloud& out) {
   ALIGHT_RETURN_IF_ERROR(grid_.build(in, static_cast<float>(config_.search_radius_m)));
   const std::size_t n = in.size();
   if (grid_.size() == 0) return Status::ok();
-  results_.resize(n);
+  // Non-finite points stay invalid; the others are visited in cell order (cache locality).
+  results_.assign(n, Result{});
+  const std::vector<std::uint32_t>& order = grid_.cell_order();
 
   bool done = false;
 #ifdef ALIGHT_HAVE_TBB
@@ -136,13 +138,14 @@ Status MovingLeastSquares::run(const PointCloud& in, PointCloud& out) {
     tbb::enumerable_thread_specific<std::vector<double>> scratch(
         [&] { return std::vector<double>(static_cast<std::size_t>(config_.max_neighbors) * 3); });
     tbb::enumerable_thread_specific<std::size_t> truncated(0);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 512),
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 512),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         double* s = scratch.local().data();
                         std::size_t& tr = truncated.local();
-                        for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                        for (std::size_t j = r.begin(); j < r.end(); ++j) {
+                          const std::uint32_t i = order[j];
                           bool t = false;
-                          results_[i] = in.is_finite(i) ? project(in, i, s, t) : Result{};
+                          results_[i] = project(in, i, s, t);
                           tr += t ? 1 : 0;
                         }
                       });
@@ -151,9 +154,9 @@ Status MovingLeastSquares::run(const PointCloud& in, PointCloud& out) {
   }
 #endif
   if (!done) {
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::uint32_t i : order) {
       bool t = false;
-      results_[i] = in.is_finite(i) ? project(in, i, scratch_.data(), t) : Result{};
+      results_[i] = project(in, i, scratch_.data(), t);
       truncated_ += t ? 1 : 0;
     }
   }

@@ -1,16 +1,15 @@
 #include "alight/kernels/neighbor_grid.hpp"
 
+#include <algorithm>
 #include <limits>
 
 namespace alight::kernels {
 
 void NeighborGrid::reserve(std::size_t max_points) {
-  const std::size_t cap = std::max<std::size_t>(4 * max_points, std::size_t{1} << 16);
+  const std::size_t cap = std::max<std::size_t>(16 * max_points, std::size_t{1} << 18);
   cell_start_.reserve(cap + 1);
   point_cell_.reserve(max_points);
-  sx_.reserve(max_points);
-  sy_.reserve(max_points);
-  sz_.reserve(max_points);
+  pts_.reserve(max_points);
   sorted_index_.reserve(max_points);
 }
 
@@ -34,15 +33,13 @@ Status NeighborGrid::build(const PointCloud& cloud, float cell_size_m) {
     hi[2] = std::max<double>(hi[2], cloud.z[i]);
   }
   sorted_index_.resize(n);
-  sx_.resize(n);
-  sy_.resize(n);
-  sz_.resize(n);
+  pts_.resize(n);
   if (n == 0) {
     dims_[0] = dims_[1] = dims_[2] = 0;
     cell_start_.assign(1, 0);
     return Status::ok();
   }
-  const double cap = static_cast<double>(std::max<std::size_t>(4 * n, std::size_t{1} << 16));
+  const double cap = static_cast<double>(std::max<std::size_t>(16 * n, std::size_t{1} << 18));
   double cell = cell_size_m;
   double d[3];
   for (int iter = 0; iter < 64; ++iter) {
@@ -81,9 +78,7 @@ Status NeighborGrid::build(const PointCloud& cloud, float cell_size_m) {
     const std::uint32_t c = point_cell_[i];
     if (c == std::numeric_limits<std::uint32_t>::max()) continue;
     const std::uint32_t pos = cell_start_[c]++;
-    sx_[pos] = cloud.x[i];
-    sy_[pos] = cloud.y[i];
-    sz_[pos] = cloud.z[i];
+    pts_[pos] = {cloud.x[i], cloud.y[i], cloud.z[i]};
     sorted_index_[pos] = static_cast<std::uint32_t>(i);
   }
   for (std::size_t c = cells; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
@@ -134,7 +129,7 @@ void NeighborGrid::scan_row_knn(int x0, int x1, int y, int z, float qx, float qy
   const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
   const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
   for (std::uint32_t i = b; i < e; ++i) {
-    const float dx = qx - sx_[i], dy = qy - sy_[i], dz = qz - sz_[i];
+    const float dx = qx - pts_[i].x, dy = qy - pts_[i].y, dz = qz - pts_[i].z;
     const float d = dx * dx + dy * dy + dz * dz;
     const std::uint32_t id = sorted_index_[i];
     if (found == k && !(d < d2[k - 1] || (d == d2[k - 1] && id < idx[k - 1]))) continue;
@@ -190,6 +185,82 @@ int NeighborGrid::nearest_k(float qx, float qy, float qz, int k, std::uint32_t* 
     if (found == k && out_sq_dist[k - 1] < guard * guard) break;
   }
   return found;
+}
+
+int NeighborGrid::nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist,
+                                    float* scratch) const {
+  if (sorted_index_.empty() || k <= 0) return 0;
+  const int cx = cell_coord(qx, 0), cy = cell_coord(qy, 1), cz = cell_coord(qz, 2);
+  int count = 0;
+  auto scan = [&](int x0, int x1, int y, int z) {
+    const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
+    const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
+    for (std::uint32_t i = b; i < e; ++i) {
+      const float dx = qx - pts_[i].x, dy = qy - pts_[i].y, dz = qz - pts_[i].z;
+      scratch[count++] = dx * dx + dy * dy + dz * dz;
+    }
+  };
+  const int max_ring = std::max({dims_[0], dims_[1], dims_[2]});
+  for (int r = 0; r <= max_ring; ++r) {
+    const int x0 = cx - r, x1 = cx + r, y0 = cy - r, y1 = cy + r, z0 = cz - r, z1 = cz + r;
+    const int cx0 = std::max(x0, 0), cx1 = std::min(x1, dims_[0] - 1);
+    for (int z = std::max(z0, 0); z <= std::min(z1, dims_[2] - 1); ++z) {
+      for (int y = std::max(y0, 0); y <= std::min(y1, dims_[1] - 1); ++y) {
+        if (r == 0 || z == z0 || z == z1 || y == y0 || y == y1) {
+          scan(cx0, cx1, y, z);
+        } else {
+          if (x0 >= 0) scan(x0, x0, y, z);
+          if (x1 < dims_[0]) scan(x1, x1, y, z);
+        }
+      }
+    }
+    float guard = std::numeric_limits<float>::infinity();
+    bool covers_all = true;
+    const float q[3] = {qx, qy, qz};
+    const int lo[3] = {x0, y0, z0}, hi[3] = {x1, y1, z1};
+    for (int a = 0; a < 3; ++a) {
+      if (lo[a] > 0) {
+        guard = std::min(guard, q[a] - (origin_[a] + static_cast<float>(lo[a]) * cell_));
+        covers_all = false;
+      }
+      if (hi[a] < dims_[a] - 1) {
+        guard = std::min(guard, (origin_[a] + static_cast<float>(hi[a] + 1) * cell_) - q[a]);
+        covers_all = false;
+      }
+    }
+    guard = std::max(0.0f, guard * 0.999f - 1e-6f * cell_);
+    if (count >= k) {
+      std::nth_element(scratch, scratch + (k - 1), scratch + count);
+      count = k;  // the rest can never enter the k nearest
+      if (covers_all || scratch[k - 1] < guard * guard) break;
+      // The current k-th distance R bounds the true one: only cells within R of q remain,
+      // which is far fewer than the next whole shell.
+      const float radius = std::sqrt(scratch[k - 1]) * 1.0001f + 1e-6f * cell_;
+      const int bx0 = cell_coord(qx - radius, 0), bx1 = cell_coord(qx + radius, 0);
+      const int by0 = cell_coord(qy - radius, 1), by1 = cell_coord(qy + radius, 1);
+      const int bz0 = cell_coord(qz - radius, 2), bz1 = cell_coord(qz + radius, 2);
+      for (int z = bz0; z <= bz1; ++z) {
+        for (int y = by0; y <= by1; ++y) {
+          if (z >= z0 && z <= z1 && y >= y0 && y <= y1) {  // skip the scanned block's cells
+            if (bx0 < x0) scan(bx0, std::min(bx1, x0 - 1), y, z);
+            if (bx1 > x1) scan(std::max(bx0, x1 + 1), bx1, y, z);
+          } else {
+            scan(bx0, bx1, y, z);
+          }
+        }
+      }
+      if (count > k) {
+        std::nth_element(scratch, scratch + (k - 1), scratch + count);
+        count = k;
+      }
+      break;
+    } else if (covers_all) {
+      break;
+    }
+  }
+  std::sort(scratch, scratch + count);
+  std::copy(scratch, scratch + count, out_sq_dist);
+  return count;
 }
 
 }  // namespace alight::kernels

@@ -20,7 +20,7 @@ Status StatisticalOutlierRemoval::configure(const StatisticalOutlierRemovalConfi
   config_ = config;
   grid_.reserve(max_points);
   distances_.reserve(max_points);
-  knn_index_.resize(static_cast<std::size_t>(config.mean_k) + 1);
+  scratch_.reserve(max_points);
   knn_sq_dist_.resize(static_cast<std::size_t>(config.mean_k) + 1);
   configured_ = true;
   return Status::ok();
@@ -42,10 +42,13 @@ Status StatisticalOutlierRemoval::run(const PointCloud& in, PointCloud& out) {
                         "outliers: %zu finite points, need more than mean_k = %d", n_valid,
                         config_.mean_k);
   const std::size_t n = in.size();
-  distances_.resize(n);
+  // Non-finite points keep 0 (PCL's convention); the others are visited in cell order.
+  distances_.assign(n, 0.0f);
+  const std::vector<std::uint32_t>& order = grid_.cell_order();
 
-  auto mean_distance = [&](std::size_t i, std::uint32_t* idx, float* d2) {
-    const int found = grid_.nearest_k(in.x[i], in.y[i], in.z[i], k1, idx, d2);
+  scratch_.resize(n_valid);
+  auto mean_distance = [&](std::size_t i, float* scratch, float* d2) {
+    const int found = grid_.nearest_k_sq_dist(in.x[i], in.y[i], in.z[i], k1, d2, scratch);
     double sum = 0;
     for (int j = 1; j < found; ++j) sum += std::sqrt(static_cast<double>(d2[j]));
     return static_cast<float>(sum / config_.mean_k);
@@ -55,25 +58,25 @@ Status StatisticalOutlierRemoval::run(const PointCloud& in, PointCloud& out) {
 #ifdef ALIGHT_HAVE_TBB
   if (config_.use_parallel && n >= 20000) {
     struct Scratch {
-      std::vector<std::uint32_t> idx;
+      std::vector<float> candidates;
       std::vector<float> d2;
     };
     tbb::enumerable_thread_specific<Scratch> scratch([&] {
-      return Scratch{std::vector<std::uint32_t>(k1), std::vector<float>(k1)};
+      return Scratch{std::vector<float>(n_valid), std::vector<float>(k1)};
     });
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, n, 2048), [&](const tbb::blocked_range<std::size_t>& r) {
           Scratch& s = scratch.local();
           for (std::size_t i = r.begin(); i < r.end(); ++i)
-            distances_[i] = in.is_finite(i) ? mean_distance(i, s.idx.data(), s.d2.data()) : 0.0f;
+            distances_[i] =
+                in.is_finite(i) ? mean_distance(i, s.candidates.data(), s.d2.data()) : 0.0f;
         });
     done = true;
   }
 #endif
   if (!done) {
-    for (std::size_t i = 0; i < n; ++i)
-      distances_[i] =
-          in.is_finite(i) ? mean_distance(i, knn_index_.data(), knn_sq_dist_.data()) : 0.0f;
+    for (std::uint32_t i : order)
+      distances_[i] = mean_distance(i, scratch_.data(), knn_sq_dist_.data());
   }
 
   double sum = 0, sq_sum = 0;

@@ -9,9 +9,10 @@
 //            approximate). Squared distances are float sums ((dx²+dy²)+dz²), the same
 //            arithmetic as FLANN's L2, so results tie-break and threshold like PCL's KdTree.
 //   Params   cell size in metres at build(); the number of cells is capped at
-//            max(4·points, 2^16) by enlarging the cell, which keeps memory O(points) for any
+//            max(16·points, 2^18) by enlarging the cell, which keeps memory O(points) for any
 //            extent (searches stay exact, just slower for tiny radii in huge boxes).
-//   Memory   reserve(max_points) allocates ~24 bytes/point + 16 bytes/point of cells;
+//   Memory   reserve(max_points) reserves ~20 bytes/point + 64 bytes/point of cells (address
+//            space; only the cells of the current bounding box are touched);
 //            build()/search never allocate within that.
 //   Threads  build() is single-threaded; searches are const and may run concurrently.
 #pragma once
@@ -39,6 +40,9 @@ class NeighborGrid {
   Status build_for_knn(const PointCloud& cloud, int k);
 
   std::size_t size() const { return sorted_index_.size(); }
+  // Original indices of the indexed points in cell order: visiting queries in this order keeps
+  // neighbouring cells in cache (2-3x faster than input order on stereo clouds).
+  const std::vector<std::uint32_t>& cell_order() const { return sorted_index_; }
   float cell_size_m() const { return cell_; }
 
   // Calls visit(original_index, squared_distance) for every indexed point with d² < radius².
@@ -50,6 +54,12 @@ class NeighborGrid {
   // index holds fewer than k points). Outputs must hold k entries.
   int nearest_k(float qx, float qy, float qz, int k, std::uint32_t* out_index,
                 float* out_sq_dist) const;
+
+  // The k smallest squared distances from q to indexed points, ascending, without indices
+  // (what outlier removal needs; faster: candidates are selected with nth_element). `scratch`
+  // must hold size() floats. Returns how many were found.
+  int nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist,
+                        float* scratch) const;
 
  private:
   int cell_coord(float v, int axis) const {
@@ -66,7 +76,10 @@ class NeighborGrid {
   int dims_[3] = {0, 0, 0};
   std::vector<std::uint32_t> cell_start_;  // dims product + 1
   std::vector<std::uint32_t> point_cell_;  // scratch: cell of each input point (or ~0u)
-  std::vector<float> sx_, sy_, sz_;        // positions in cell order
+  struct Xyz {
+    float x, y, z;
+  };
+  std::vector<Xyz> pts_;  // positions in cell order (one cache line, not three)
   std::vector<std::uint32_t> sorted_index_;
 };
 
@@ -83,7 +96,7 @@ void NeighborGrid::for_each_within(float qx, float qy, float qz, float radius_m,
       const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
       const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
       for (std::uint32_t i = b; i < e; ++i) {
-        const float dx = qx - sx_[i], dy = qy - sy_[i], dz = qz - sz_[i];
+        const float dx = qx - pts_[i].x, dy = qy - pts_[i].y, dz = qz - pts_[i].z;
         const float d2 = dx * dx + dy * dy + dz * dz;
         if (d2 < r2) visit(sorted_index_[i], d2);
       }

@@ -53,7 +53,7 @@ class StatisticalOutlierRemoval {
   bool configured_ = false;
   NeighborGrid grid_;
   std::vector<float> distances_;
-  std::vector<std::uint32_t> knn_index_;
+  std::vector<float> scratch_;  // kNN candidates, one float per indexed point
   std::vector<float> knn_sq_dist_;
   double mean_ = 0, stddev_ = 0, threshold_ = 0;
 };
