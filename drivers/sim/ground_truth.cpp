@@ -12,8 +12,12 @@
 namespace alight::drivers {
 
 bool GroundTruthMap::is_safe_at(double x, double y) const {
-  const int ix = static_cast<int>(std::floor(x / cell_m)) - ix0;
-  const int iy = static_cast<int>(std::floor(y / cell_m)) - iy0;
+  return is_safe_cell(static_cast<int>(std::floor(x / cell_m)),
+                      static_cast<int>(std::floor(y / cell_m)));
+}
+
+bool GroundTruthMap::is_safe_cell(int ix_global, int iy_global) const {
+  const int ix = ix_global - ix0, iy = iy_global - iy0;
   if (ix < 0 || iy < 0 || ix >= cols || iy >= rows) return false;
   return safe[static_cast<std::size_t>(rows - 1 - iy) * cols + ix] != 0;
 }

@@ -256,3 +256,57 @@ TEST_F(BrokenDataset, MissingPoseFileAndStream) {
 
 }  // namespace
 }  // namespace alight::drivers
+
+namespace alight::drivers {
+namespace {
+
+// Garbage in any file gives an error or a skipped row, never a crash.
+TEST(DatasetGarbage, RandomBytesInEveryFile) {
+  testing::TempDir dir("garbage");
+  record(dir.str(), 2, DepthFormat::kPng16Mm, nullptr);
+  std::uint64_t state = 12345;
+  auto next = [&] {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<char>(state >> 56);
+  };
+  for (const char* rel :
+       {"calib.yaml", "cam0/data.csv", "pose/data.csv", "rgb/data.csv", "ground_truth/map.yaml"}) {
+    const fs::path target = dir.path / rel;
+    const std::string original = read_text(target);
+    for (int trial = 0; trial < 5; ++trial) {
+      std::string bytes = original;
+      for (int k = 0; k < 12; ++k)
+        bytes[static_cast<unsigned char>(next()) % bytes.size()] = next();
+      write_text(target, bytes);
+      const DatasetReport r = check_dataset(dir.str());
+      (void)r;
+      std::unique_ptr<DatasetReader> reader;
+      if (DatasetReader::open(dir.str(), &reader).is_ok()) {
+        Frame f;
+        for (std::size_t i = 0; i < reader->num_frames(); ++i) (void)reader->read(i, f);
+      }
+    }
+    write_text(target, original);
+  }
+  EXPECT_TRUE(check_dataset(dir.str()).ok());
+}
+
+TEST(ScenarioGarbage, RandomBytesGiveErrorsNotCrashes) {
+  const std::string good =
+      "name: x\nworld: {size_m: [8, 5]}\nobstacles:\n  - {type: box, center: [1, 1]}\n";
+  std::uint64_t state = 99;
+  int errors = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    std::string text = good;
+    for (int k = 0; k < 3; ++k) {
+      state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+      text[(state >> 33) % text.size()] = static_cast<char>(32 + (state >> 58));
+    }
+    Scenario s;
+    errors += !parse_scenario(text, "fuzz.yaml", &s).is_ok();
+  }
+  EXPECT_GT(errors, 0);
+}
+
+}  // namespace
+}  // namespace alight::drivers

@@ -74,6 +74,8 @@ TEST(SimGroundTruth, HandMadeScenario) {
   EXPECT_GE(rough_unsafe, 30);
   // Open floor far from everything is safe; outside the map is never safe.
   EXPECT_TRUE(gt.is_safe_at(0.55, 5.55));
+  EXPECT_TRUE(gt.is_safe_cell(5, 55));
+  EXPECT_FALSE(gt.is_safe_cell(20, 20));
   EXPECT_TRUE(gt.is_safe_at(11.45, 0.35));
   EXPECT_FALSE(gt.is_safe_at(-0.05, 1.0));
   EXPECT_FALSE(gt.is_safe_at(12.05, 1.0));

@@ -54,6 +54,8 @@ struct GroundTruthMap {
   std::vector<std::uint8_t> cls;   // dominant class of each cell, same layout
 
   bool is_safe_at(double x_m, double y_m) const;
+  // By global cell index (the landing map's GridMap::cell_of); false outside the map.
+  bool is_safe_cell(int ix, int iy) const;
   std::size_t count_safe() const;
 };
 
