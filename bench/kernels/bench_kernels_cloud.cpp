@@ -50,7 +50,7 @@ void run_chain(const PointCloud& in, const ChainParams& p, bool parallel, Stages
 }
 
 // A 640x480 stereo frame of flat ground: camera 6 m up, pitched 60° down, fx = 450 px, depth
-// noise growing with z² as stereo noise does (0.5 px disparity, 0.12 m baseline).
+// noise growing with z² as stereo noise does (0.25 px disparity, 0.12 m baseline), 20 m range.
 PointCloud synthetic_frame() {
   PointCloud c;
   c.reserve(640 * 480);
@@ -65,8 +65,9 @@ PointCloud synthetic_frame() {
       const double dy = std::cos(pitch) - ry * std::sin(pitch);
       if (dz >= -1e-3) continue;
       const double t = h / -dz;
+      if (t > 20.0) continue;  // beyond the stereo range limit
       const double z_cam = t;  // ray depth along the optical axis, roughly
-      const double sigma = z_cam * z_cam * 0.5 / (fx * 0.12);
+      const double sigma = z_cam * z_cam * 0.25 / (fx * 0.12);
       const double tt = t + sigma * g(rng);
       c.push_back(static_cast<float>(rx * tt), static_cast<float>(dy * tt),
                   static_cast<float>(h + dz * tt));
