@@ -242,8 +242,8 @@ int run(const std::string& mode, int argc, char** argv) {
         std::printf(
             "%s\n  {\"normal\": [%.6f, %.6f, %.6f], \"d\": %.6f, \"inliers\": %zu, "
             "\"model_inliers\": %zu, \"iterations\": %d, \"slope_deg\": %.3f, \"rms_m\": %.6f}",
-            i ? "," : "", p.normal.x(), p.normal.y(), p.normal.z(), p.d, p.inlier_count, p.model_inlier_count,
-            p.iterations, p.slope_rad * 57.29577951308232, p.rms_distance_m);
+            i ? "," : "", p.normal.x(), p.normal.y(), p.normal.z(), p.d, p.inlier_count,
+            p.model_inlier_count, p.iterations, p.slope_rad * 57.29577951308232, p.rms_distance_m);
       }
       std::printf("]");
     }

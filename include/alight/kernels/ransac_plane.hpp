@@ -47,13 +47,13 @@ struct RansacPlaneConfig {
 };
 
 struct Plane {
-  Eigen::Vector3d normal{0, 0, 1};  // unit
-  double d = 0;                     // n·p + d = 0, p in the cloud's stored frame
+  Eigen::Vector3d normal{0, 0, 1};     // unit
+  double d = 0;                        // n·p + d = 0, p in the cloud's stored frame
   std::size_t inlier_count = 0;        // after refinement
   std::size_t model_inlier_count = 0;  // of the best 3-point hypothesis, before refinement
-  int iterations = 0;         // hypotheses drawn for this plane
-  double rms_distance_m = 0;  // roughness: RMS point-to-plane distance of the inliers
-  double slope_rad = 0;       // angle between the normal and the config axis (or z)
+  int iterations = 0;                  // hypotheses drawn for this plane
+  double rms_distance_m = 0;           // roughness: RMS point-to-plane distance of the inliers
+  double slope_rad = 0;                // angle between the normal and the config axis (or z)
 };
 
 class RansacPlanes {
