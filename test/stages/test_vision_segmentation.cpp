@@ -23,7 +23,7 @@ const std::string kAde20k = kRoot + "/graphs/classes/ade20k.yaml";
 
 // models/README.md: the committed model's held-out mIoU (alight eval segmentation) less a
 // margin for nine frames of unseen scenarios. Raise it with the model.
-constexpr double kCommittedModelMinMiou = 0.30;
+constexpr double kCommittedModelMinMiou = 0.38;  // card: 44.5 %
 
 SegmentationModel::Config model_config() {
   SegmentationModel::Config c;
