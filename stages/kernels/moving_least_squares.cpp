@@ -94,10 +94,13 @@ MovingLeastSquares::Result MovingLeastSquares::project(const PointCloud& in, std
         const double w = std::exp(-d.squaredNorm() * inv_sq_radius);
         const double u = d.dot(u_axis), v = d.dot(v_axis), f = d.dot(normal);
         // PCL's term order: j over (ui, vi) with vi fastest: 1, v, v², u, uv, u².
-        Eigen::Matrix<double, 6, 1> p;
-        p << 1.0, v, v * v, u, u * v, u * u;
-        A.selfadjointView<Eigen::Lower>().rankUpdate(p, w);
-        b.noalias() += (w * f) * p;
+        const double p[6] = {1.0, v, v * v, u, u * v, u * u};
+        // Lower triangle of A += w·p·pᵀ, unrolled (Eigen's rankUpdate is an out-of-line call).
+        for (int r = 0; r < 6; ++r) {
+          const double wp = w * p[r];
+          for (int c = 0; c <= r; ++c) A(r, c) += wp * p[c];
+          b[r] += wp * f;
+        }
       }
       Eigen::LLT<Eigen::Matrix<double, 6, 6>, Eigen::Lower> llt(A);
       const Eigen::Matrix<double, 6, 1> c = llt.solve(b);
