@@ -37,11 +37,14 @@ void init_frame(Frame& f, const RigCalibration& rig) {
 void SimSourceStage::declare(ParamTable<Config>& t) {
   t.add("scenario", &Config::scenario, "scenario YAML (graphs/scenarios/)");
   t.add("frames", &Config::frames, "frames", "frames to render; 0 = the whole flight", 0, 1e9);
+  t.add("camera_rate_hz", &Config::camera_rate_hz, "Hz", "camera rate; 0 = the scenario's", 0,
+        1000);
 }
 Status SimSourceStage::configure(const Config& c) {
   config_ = c;
   Scenario scenario;
   ALIGHT_RETURN_IF_ERROR(load_scenario(c.scenario, &scenario));
+  if (c.camera_rate_hz > 0) scenario.path.camera_rate_hz = c.camera_rate_hz;
   return Simulator::create(scenario, &sim_);
 }
 Status SimSourceStage::start(engine::StartContext& sc) {

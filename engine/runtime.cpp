@@ -327,6 +327,7 @@ void Runtime::call(Node& n, ThreadState& ts, const MsgHeader& header) {
   const TimeNs t0 = monotonic_now_ns();
   n.call_id.fetch_add(1, std::memory_order_relaxed);
   n.busy_since_ns.store(t0, std::memory_order_release);
+  const std::uint64_t allocs_before = alloc_thread_in_process();
   alloc_mark_process(true);
   Status s;
   try {
@@ -338,6 +339,8 @@ void Runtime::call(Node& n, ThreadState& ts, const MsgHeader& header) {
   }
   alloc_mark_process(false);
   const TimeNs t1 = monotonic_now_ns();
+  if (warmed_.load(std::memory_order_relaxed))
+    n.stats.allocs_after_warmup += alloc_thread_in_process() - allocs_before;
   n.busy_since_ns.store(0, std::memory_order_release);
   if (trace_) trace_emit('E', n.name.c_str(), 0);
   for (auto* in : n.stage->inputs()) in->end_call();
@@ -439,6 +442,7 @@ void Runtime::build_summary(TimeNs wall_ns) {
     ns.skipped = n.stats.skipped;
     ns.missed_ticks = n.stats.missed_ticks;
     ns.degraded_calls = n.stats.degraded_calls;
+    ns.allocs_after_warmup = n.stats.allocs_after_warmup;
     ns.stuck_reports = stuck_per_node_[i].load();
     ns.p50_ms = n.stats.latency.percentile(0.50) / 1e6;
     ns.p90_ms = n.stats.latency.percentile(0.90) / 1e6;

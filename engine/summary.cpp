@@ -14,15 +14,17 @@ std::string RunSummary::to_table() const {
                 static_cast<unsigned long long>(frames), wall_s,
                 deterministic ? " (deterministic)" : "", stopped_by_signal ? " (stopped)" : "");
   os << line;
-  std::snprintf(line, sizeof(line), "%-14s %-8s %7s %8s %8s %8s %8s %6s %6s %6s\n", "stage",
-                "thread", "calls", "p50 ms", "p90 ms", "p99 ms", "max ms", "miss", "fail", "skip");
+  std::snprintf(line, sizeof(line), "%-14s %-8s %7s %8s %8s %8s %8s %6s %6s %6s %6s\n", "stage",
+                "thread", "calls", "p50 ms", "p90 ms", "p99 ms", "max ms", "miss", "fail", "skip",
+                "alloc");
   os << line;
   for (const auto& n : nodes) {
     std::snprintf(
-        line, sizeof(line), "%-14s %-8s %7llu %8.3f %8.3f %8.3f %8.3f %6llu %6llu %6llu\n",
+        line, sizeof(line), "%-14s %-8s %7llu %8.3f %8.3f %8.3f %8.3f %6llu %6llu %6llu %6llu\n",
         n.name.c_str(), n.thread.substr(0, 8).c_str(), static_cast<unsigned long long>(n.calls),
         n.p50_ms, n.p90_ms, n.p99_ms, n.max_ms, static_cast<unsigned long long>(n.deadline_misses),
-        static_cast<unsigned long long>(n.failures), static_cast<unsigned long long>(n.skipped));
+        static_cast<unsigned long long>(n.failures), static_cast<unsigned long long>(n.skipped),
+        static_cast<unsigned long long>(n.allocs_after_warmup));
     os << line;
     if (n.missed_ticks) os << "  " << n.name << ": " << n.missed_ticks << " source ticks missed\n";
     if (!n.first_error.empty()) os << "  " << n.name << ": first error: " << n.first_error << "\n";
@@ -80,6 +82,7 @@ std::string RunSummary::to_json() const {
     s["missed_ticks"] = n.missed_ticks;
     s["stuck_reports"] = n.stuck_reports;
     s["pool_exhausted"] = n.pool_exhausted;
+    s["allocs_after_warmup"] = n.allocs_after_warmup;
     s["latency_ms"] = {{"p50", n.p50_ms},
                        {"p90", n.p90_ms},
                        {"p99", n.p99_ms},

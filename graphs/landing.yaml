@@ -7,8 +7,8 @@
 name: landing
 clock: realtime
 nodes:
-  - {name: driver, stage: sim_source, params: {scenario: graphs/scenarios/hall_high_density_low.yaml},
-     rate_hz: 5, thread: driver, core: 0}
+  - {name: driver, stage: sim_source, rate_hz: 8, thread: driver, core: 0,
+     params: {scenario: graphs/scenarios/hall_high_density_low.yaml, camera_rate_hz: 4}}
   - {name: segment, stage: segment, params: {mode: model}, deadline_ms: 150, on_miss: continue,
      core: 1}
   - {name: disparity, stage: disparity, params: {num_disparities: 64, block_size: 5},
@@ -25,7 +25,8 @@ nodes:
   - {name: grid, stage: grid, params: {cell_size_m: 0.1}, deadline_ms: 10, thread: map}
   - {name: assess, stage: assess, params: {drone_diameter_m: 0.27, alpha: 0.65, beta: 0.35},
      deadline_ms: 10, thread: map}
-  - {name: map_report, stage: map_report, params: {out_dir: out/landing}, thread: map}
+  - {name: map_report, stage: map_report, params: {out_dir: out/landing, overflown_radius_m: 1.0},
+     thread: map}
   - {name: plan, stage: plan, thread: map}
 edges:
   - {from: driver.frame, to: segment.frame, capacity: 2, overflow: drop_oldest}

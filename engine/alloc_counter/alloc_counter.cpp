@@ -9,10 +9,14 @@ namespace {
 std::atomic<std::uint64_t> g_total{0};
 std::atomic<std::uint64_t> g_in_process{0};
 thread_local bool t_in_process = false;
+thread_local std::uint64_t t_thread_in_process = 0;
 
 void count() {
   g_total.fetch_add(1, std::memory_order_relaxed);
-  if (t_in_process) g_in_process.fetch_add(1, std::memory_order_relaxed);
+  if (t_in_process) {
+    g_in_process.fetch_add(1, std::memory_order_relaxed);
+    ++t_thread_in_process;
+  }
 }
 
 void* allocate(std::size_t n) {
@@ -39,6 +43,9 @@ std::uint64_t alight_alloc_in_process() {
 }
 void alight_alloc_mark_process(bool inside) {
   t_in_process = inside;
+}
+std::uint64_t alight_alloc_thread_in_process() {
+  return t_thread_in_process;
 }
 }
 

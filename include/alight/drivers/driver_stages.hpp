@@ -14,7 +14,8 @@ namespace alight::drivers {
 
 // sim_source — renders the scenario's flight, frame by frame, open loop.
 //   outputs: frame (Frame: left, right, RGB, depth, labels, noisy odometry pose)
-//   params:  scenario (path to a scenario YAML), frames (0 = the whole flight)
+//   params:  scenario (path to a scenario YAML), frames (0 = the whole flight),
+//            camera_rate_hz (0 = the scenario's; lower = fewer frames along the same flight)
 //   publishes on the board: "rig" (RigCalibration), "ground_truth" (TruthMap)
 //   timestamps: the simulated sensor time of each frame
 //   example: {name: driver, stage: sim_source, params: {scenario: graphs/scenarios/x.yaml}}
@@ -23,6 +24,7 @@ class SimSourceStage final : public engine::Stage {
   struct Config {
     std::string scenario = "graphs/scenarios/hall_high_density_low.yaml";
     std::int64_t frames = 0;
+    double camera_rate_hz = 0.0;
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);

@@ -12,6 +12,8 @@ extern "C" {
 std::uint64_t alight_alloc_total() __attribute__((weak));
 // Calls made while the calling thread was inside a stage's process().
 std::uint64_t alight_alloc_in_process() __attribute__((weak));
+// Calls made inside process() by the calling thread (attributes allocations to stages).
+std::uint64_t alight_alloc_thread_in_process() __attribute__((weak));
 // Marks the calling thread as inside (true) or outside (false) a process() call.
 void alight_alloc_mark_process(bool inside) __attribute__((weak));
 }
@@ -26,6 +28,9 @@ inline std::uint64_t alloc_total() {
 }
 inline std::uint64_t alloc_in_process() {
   return alloc_counter_available() ? alight_alloc_in_process() : 0;
+}
+inline std::uint64_t alloc_thread_in_process() {
+  return alight_alloc_thread_in_process ? alight_alloc_thread_in_process() : 0;
 }
 inline void alloc_mark_process(bool inside) {
   if (alight_alloc_mark_process) alight_alloc_mark_process(inside);

@@ -36,7 +36,7 @@ struct RunOptions {
 struct NodeSummary {
   std::string name, type, thread;
   std::uint64_t calls = 0, failures = 0, deadline_misses = 0, skipped = 0, missed_ticks = 0,
-                degraded_calls = 0, stuck_reports = 0, pool_exhausted = 0;
+                degraded_calls = 0, stuck_reports = 0, pool_exhausted = 0, allocs_after_warmup = 0;
   double p50_ms = 0, p90_ms = 0, p99_ms = 0, max_ms = 0, mean_ms = 0, deadline_ms = 0;
   std::string first_error;
 };
