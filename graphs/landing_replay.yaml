@@ -1,0 +1,46 @@
+# The landing pipeline of graphs/landing.yaml, fed from a recorded dataset (EuRoC/ASL layout,
+# see include/alight/drivers/dataset.hpp) instead of the simulator.
+#   alight sim graphs/scenarios/hall_high_density_low.yaml --out /tmp/hall --frames 60
+#   alight run graphs/landing_replay.yaml --set driver.dataset=/tmp/hall --deterministic
+# Threads: the driver, the network and the stereo matcher each have a core-pinned thread;
+# the point-cloud chain shares one; the map stages share one (assess and map_report read the
+# grid's map in place, so they must).
+name: landing_replay
+clock: replay
+nodes:
+  - {name: driver, stage: replay_source, rate_hz: 8, thread: driver, core: 0,
+     params: {dataset: out/dataset}}
+  - {name: segment, stage: segment, params: {mode: model}, deadline_ms: 150, on_miss: continue,
+     core: 1}
+  - {name: disparity, stage: disparity, params: {num_disparities: 64, block_size: 5},
+     deadline_ms: 150, core: 0}
+  - {name: cloud, stage: cloud, params: {pixel_stride: 2, max_range_m: 12}, deadline_ms: 10,
+     thread: geometry}
+  - {name: voxel, stage: voxel, params: {leaf_size_m: 0.1}, deadline_ms: 10, thread: geometry}
+  - {name: outliers, stage: outliers, params: {mean_k: 10, stddev_mul: 1.0}, deadline_ms: 10,
+     thread: geometry}
+  - {name: mls, stage: mls, params: {search_radius_m: 0.25, polynomial_order: 2},
+     deadline_ms: 20, on_miss: degrade, thread: geometry}
+  - {name: planes, stage: planes, params: {max_slope_deg: 15, distance_threshold_m: 0.05},
+     deadline_ms: 20, thread: geometry}
+  - {name: grid, stage: grid, params: {cell_size_m: 0.1}, deadline_ms: 10, thread: map}
+  - {name: assess, stage: assess, params: {drone_diameter_m: 0.27, alpha: 0.65, beta: 0.35},
+     deadline_ms: 10, thread: map}
+  - {name: map_report, stage: map_report, params: {out_dir: out/landing_replay, overflown_radius_m: 1.0},
+     thread: map}
+  - {name: plan, stage: plan, thread: map}
+edges:
+  - {from: driver.frame, to: segment.frame, capacity: 2, overflow: drop_oldest}
+  - {from: driver.frame, to: disparity.frame, capacity: 2, overflow: drop_oldest}
+  - {from: segment.labels, to: cloud.labels, capacity: 4, overflow: drop_oldest}
+  - {from: disparity.disparity, to: cloud.disparity, capacity: 4, overflow: drop_oldest}
+  - {from: cloud.safe, to: voxel.in, capacity: 2, overflow: block}
+  - {from: cloud.unsafe, to: planes.unsafe, capacity: 8, overflow: block}
+  - {from: voxel.out, to: outliers.in, capacity: 2, overflow: block}
+  - {from: outliers.out, to: mls.in, capacity: 2, overflow: block}
+  - {from: mls.out, to: planes.safe, capacity: 2, overflow: block}
+  - {from: planes.evidence, to: grid.evidence, capacity: 2, overflow: block}
+  - {from: grid.update, to: assess.update, capacity: 4, overflow: block}
+  - {from: grid.update, to: map_report.update, capacity: 4, overflow: block}
+  - {from: assess.site, to: map_report.site, capacity: 4, overflow: drop_oldest}
+  - {from: assess.site, to: plan.site, capacity: 4, overflow: drop_oldest}

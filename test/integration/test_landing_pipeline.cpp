@@ -1,0 +1,120 @@
+// The landing pipeline end to end: a short simulated flight is recorded as a dataset, then
+// replayed through graphs/landing_replay.yaml in deterministic mode. Ground-truth labels
+// isolate the geometry from the network.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "alight/drivers/dataset.hpp"
+#include "alight/drivers/driver_stages.hpp"
+#include "alight/drivers/scenario.hpp"
+#include "alight/drivers/simulator.hpp"
+#include "alight/engine/runtime.hpp"
+#include "alight/stages/builtin.hpp"
+#include "alight/stages/map_stages.hpp"
+
+namespace alight {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr int kFrames = 24;
+
+// Update when the pipeline's output changes on purpose: run this test and copy the digest it
+// prints. It pins down every message of the replay (frames, labels, disparity, clouds,
+// evidence, map updates, sites) on x86-64.
+constexpr std::uint64_t kGoldenDigest = 0x0c59dc03bda06adfull;
+
+std::string record_dataset() {
+  const std::string dir = ::testing::TempDir() + "/alight_landing_dataset";
+  fs::remove_all(dir);
+  drivers::Scenario scenario;
+  EXPECT_TRUE(drivers::load_scenario(
+                  std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/hall_high_density_low.yaml",
+                  &scenario)
+                  .is_ok());
+  scenario.path.camera_rate_hz = 4;
+  std::unique_ptr<drivers::Simulator> sim;
+  EXPECT_TRUE(drivers::Simulator::create(scenario, &sim).is_ok());
+  std::unique_ptr<drivers::DatasetWriter> writer;
+  EXPECT_TRUE(drivers::DatasetWriter::open(dir, sim->calibration(), {}, &writer).is_ok());
+  Frame f;
+  for (int i = 0; i < kFrames; ++i) {
+    EXPECT_TRUE(sim->render(i, f).is_ok());
+    EXPECT_TRUE(writer->write_frame(f).is_ok());
+    EXPECT_TRUE(writer->write_pose(f.pose).is_ok());
+  }
+  EXPECT_TRUE(writer->write_ground_truth(sim->ground_truth()).is_ok());
+  EXPECT_TRUE(writer->close().is_ok());
+  return dir;
+}
+
+struct Outcome {
+  std::uint64_t digest = 0;
+  kernels::LandingSite site;
+  kernels::MapScore score;
+  bool scored = false;
+  std::uint64_t frames = 0;
+};
+
+Outcome replay(const std::string& dataset, bool single_thread) {
+  engine::GraphSpec spec;
+  EXPECT_TRUE(
+      engine::load_graph_file(std::string(ALIGHT_SOURCE_DIR) + "/graphs/landing_replay.yaml", &spec)
+          .is_ok());
+  EXPECT_TRUE(engine::apply_param_override(spec, "driver.dataset=" + dataset).is_ok());
+  EXPECT_TRUE(engine::apply_param_override(spec, "segment.mode=ground_truth").is_ok());
+  EXPECT_TRUE(engine::apply_param_override(
+                  spec, "map_report.out_dir=" + ::testing::TempDir() + "/alight_landing_out")
+                  .is_ok());
+  engine::StageRegistry registry;
+  stages::register_builtin_stages(registry);
+  drivers::register_driver_stages(registry);
+  std::unique_ptr<engine::Graph> graph;
+  Status s = engine::Graph::build(std::move(spec), registry, &graph);
+  EXPECT_TRUE(s.is_ok()) << s.message();
+  engine::Runtime rt(*graph);
+  engine::RunOptions o;
+  o.deterministic = true;
+  o.single_thread = single_thread;
+  o.quiet = true;
+  s = rt.run(o);
+  EXPECT_TRUE(s.is_ok()) << s.message();
+  Outcome out;
+  out.digest = rt.summary().digest;
+  out.frames = rt.summary().frames;
+  for (const auto& e : rt.summary().edges) {
+    EXPECT_EQ(e.dropped_overflow, 0u) << e.label;
+    EXPECT_EQ(e.dropped_unmatched, 0u) << e.label;
+  }
+  for (const auto& n : rt.summary().nodes)
+    EXPECT_EQ(n.failures, 0u) << n.name << ": " << n.first_error;
+  out.site = static_cast<stages::AssessStage*>(graph->find("assess")->stage.get())->best();
+  auto* report = static_cast<stages::MapReportStage*>(graph->find("map_report")->stage.get());
+  out.scored = report->scored();
+  out.score = report->score();
+  return out;
+}
+
+TEST(LandingPipeline, DeterministicReplayFindsASafeSite) {
+  const std::string dataset = record_dataset();
+  const Outcome threaded = replay(dataset, false);
+  const Outcome again = replay(dataset, false);
+  const Outcome one_thread = replay(dataset, true);
+  EXPECT_EQ(threaded.frames, static_cast<std::uint64_t>(kFrames));
+  EXPECT_NE(threaded.digest, 0u);
+  EXPECT_EQ(threaded.digest, again.digest);
+  EXPECT_EQ(threaded.digest, one_thread.digest);
+  std::printf("landing replay digest: 0x%016llx\n",
+              static_cast<unsigned long long>(threaded.digest));
+  if (kGoldenDigest != 0) EXPECT_EQ(threaded.digest, kGoldenDigest);
+
+  // The map is scored against the simulator's truth, and no chosen cell is falsely safe.
+  ASSERT_TRUE(threaded.scored);
+  EXPECT_GT(threaded.score.evaluated, 500);
+  EXPECT_EQ(threaded.score.fp, 0);
+  ASSERT_TRUE(threaded.site.found);
+  EXPECT_GT(threaded.site.j_un_m, 0.2);
+}
+
+}  // namespace
+}  // namespace alight
