@@ -9,6 +9,7 @@
 #include "alight/kernels/assess.hpp"
 #include "alight/kernels/grid_io.hpp"
 #include "alight/kernels/grid_map.hpp"
+#include "alight/vision/map_image.hpp"
 #include "cli.hpp"
 #include "command.hpp"
 
@@ -80,42 +81,11 @@ int map_render(int argc, char** argv) {
   const Eigen::Vector3d drone(drone_x, drone_y, drone_z);
   const LandingSite site = assessor.best(drone);
 
-  const int w = static_cast<int>(box.width()), h = static_cast<int>(box.height());
-  cv::Mat img(h, w, CV_8UC3);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      const std::int32_t x = box.min_x + c, y = box.max_y - r;
-      const std::int16_t q = grid.logodds_q(x, y);
-      cv::Vec3b colour(128, 128, 128);  // unknown
-      if (q != GridMap::kUnknownLogOdds) {
-        if (grid.is_safe_q(q)) {
-          colour = cv::Vec3b(40, 170, 40);
-        } else {
-          const double p = GridMap::q_to_probability(q);
-          colour = cv::Vec3b(40, 40, static_cast<unsigned char>(90 + 150 * (1.0 - p)));
-        }
-      }
-      img.at<cv::Vec3b>(r, c) = colour;
-    }
-  cv::Mat big;
-  cv::resize(img, big, cv::Size(w * scale, h * scale), 0, 0, cv::INTER_NEAREST);
-  auto to_px = [&](double xm, double ym) {
-    return cv::Point(static_cast<int>(std::lround((xm / res - box.min_x) * scale)),
-                     static_cast<int>(std::lround((box.max_y + 1 - ym / res) * scale)));
-  };
-  if (site.found) {
-    const cv::Point p0((site.patch.min_x - box.min_x) * scale,
-                       (box.max_y - site.patch.max_y) * scale);
-    const cv::Point p1((site.patch.max_x - box.min_x + 1) * scale - 1,
-                       (box.max_y - site.patch.min_y + 1) * scale - 1);
-    cv::rectangle(big, p0, p1, cv::Scalar(0, 230, 255), std::max(1, scale / 2));
-    cv::circle(big, to_px(site.position_W.x(), site.position_W.y()), std::max(2, scale),
-               cv::Scalar(0, 230, 255), cv::FILLED);
-  }
-  const cv::Point d = to_px(drone.x(), drone.y());
-  const int arm = std::max(4, 2 * scale);
-  cv::line(big, d - cv::Point(arm, 0), d + cv::Point(arm, 0), cv::Scalar(255, 255, 255), 1);
-  cv::line(big, d - cv::Point(0, arm), d + cv::Point(0, arm), cv::Scalar(255, 255, 255), 1);
+  alight::vision::MapImageOptions options;
+  options.scale = scale;
+  options.site = &site;
+  options.drone_W = &drone;
+  const cv::Mat big = alight::vision::render_map_image(grid, options);
   if (!cv::imwrite(out_path, big)) {
     std::fprintf(stderr, "map render: %s: cannot write\n", out_path.c_str());
     return 1;
