@@ -189,77 +189,60 @@ int NeighborGrid::nearest_k(float qx, float qy, float qz, int k, std::uint32_t* 
 
 int NeighborGrid::nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist,
                                     float* scratch) const {
+  float radius_hint = 0.0f;
+  return nearest_k_sq_dist(qx, qy, qz, k, out_sq_dist, scratch, radius_hint);
+}
+
+int NeighborGrid::nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist,
+                                    float* scratch, float& radius_hint) const {
   if (sorted_index_.empty() || k <= 0) return 0;
-  const int cx = cell_coord(qx, 0), cy = cell_coord(qy, 1), cz = cell_coord(qz, 2);
+  // Scan the cells of the box q ± radius and keep only candidates closer than `guard`, the
+  // distance from q to the nearest face of the scanned block that is not a grid boundary:
+  // every unscanned point lies beyond it. Once k candidates are kept, the k nearest are among
+  // them (exact), and selecting from ~k kept candidates instead of every scanned one avoids
+  // the branchy partition that dominated. The hint (the previous query's k-th distance, queries
+  // in cell order) makes one scan enough for most queries.
+  float radius = radius_hint > 0.0f ? radius_hint : 0.5f * cell_;
+  const float q[3] = {qx, qy, qz};
   int count = 0;
-  auto scan = [&](int x0, int x1, int y, int z) {
-    const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
-    const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
-    for (std::uint32_t i = b; i < e; ++i) {
-      const float dx = qx - pts_[i].x, dy = qy - pts_[i].y, dz = qz - pts_[i].z;
-      scratch[count++] = dx * dx + dy * dy + dz * dz;
-    }
-  };
-  const int max_ring = std::max({dims_[0], dims_[1], dims_[2]});
-  for (int r = 0; r <= max_ring; ++r) {
-    const int x0 = cx - r, x1 = cx + r, y0 = cy - r, y1 = cy + r, z0 = cz - r, z1 = cz + r;
-    const int cx0 = std::max(x0, 0), cx1 = std::min(x1, dims_[0] - 1);
-    for (int z = std::max(z0, 0); z <= std::min(z1, dims_[2] - 1); ++z) {
-      for (int y = std::max(y0, 0); y <= std::min(y1, dims_[1] - 1); ++y) {
-        if (r == 0 || z == z0 || z == z1 || y == y0 || y == y1) {
-          scan(cx0, cx1, y, z);
-        } else {
-          if (x0 >= 0) scan(x0, x0, y, z);
-          if (x1 < dims_[0]) scan(x1, x1, y, z);
-        }
-      }
-    }
+  for (;;) {
+    int lo[3], hi[3];
     float guard = std::numeric_limits<float>::infinity();
-    bool covers_all = true;
-    const float q[3] = {qx, qy, qz};
-    const int lo[3] = {x0, y0, z0}, hi[3] = {x1, y1, z1};
     for (int a = 0; a < 3; ++a) {
-      if (lo[a] > 0) {
+      lo[a] = cell_coord(q[a] - radius, a);
+      hi[a] = cell_coord(q[a] + radius, a);
+      if (lo[a] > 0)
         guard = std::min(guard, q[a] - (origin_[a] + static_cast<float>(lo[a]) * cell_));
-        covers_all = false;
-      }
-      if (hi[a] < dims_[a] - 1) {
+      if (hi[a] < dims_[a] - 1)
         guard = std::min(guard, (origin_[a] + static_cast<float>(hi[a] + 1) * cell_) - q[a]);
-        covers_all = false;
-      }
     }
-    guard = std::max(0.0f, guard * 0.999f - 1e-6f * cell_);
-    if (count >= k) {
-      std::nth_element(scratch, scratch + (k - 1), scratch + count);
-      count = k;  // the rest can never enter the k nearest
-      if (covers_all || scratch[k - 1] < guard * guard) break;
-      // The current k-th distance R bounds the true one: only cells within R of q remain,
-      // which is far fewer than the next whole shell.
-      const float radius = std::sqrt(scratch[k - 1]) * 1.0001f + 1e-6f * cell_;
-      const int bx0 = cell_coord(qx - radius, 0), bx1 = cell_coord(qx + radius, 0);
-      const int by0 = cell_coord(qy - radius, 1), by1 = cell_coord(qy + radius, 1);
-      const int bz0 = cell_coord(qz - radius, 2), bz1 = cell_coord(qz + radius, 2);
-      for (int z = bz0; z <= bz1; ++z) {
-        for (int y = by0; y <= by1; ++y) {
-          if (z >= z0 && z <= z1 && y >= y0 && y <= y1) {  // skip the scanned block's cells
-            if (bx0 < x0) scan(bx0, std::min(bx1, x0 - 1), y, z);
-            if (bx1 > x1) scan(std::max(bx0, x1 + 1), bx1, y, z);
-          } else {
-            scan(bx0, bx1, y, z);
-          }
+    const bool covers_all = guard == std::numeric_limits<float>::infinity();
+    // Shrink the guard by a hair so float rounding in the cell arithmetic cannot hide a point.
+    const float shrunk = std::max(0.0f, guard * 0.999f - 1e-6f * cell_);
+    const float guard_sq = covers_all ? guard : shrunk * shrunk;
+    count = 0;
+    for (int z = lo[2]; z <= hi[2]; ++z) {
+      for (int y = lo[1]; y <= hi[1]; ++y) {
+        const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
+        const std::uint32_t b = cell_start_[row + lo[0]], e = cell_start_[row + hi[0] + 1];
+        for (std::uint32_t i = b; i < e; ++i) {
+          const float dx = qx - pts_[i].x, dy = qy - pts_[i].y, dz = qz - pts_[i].z;
+          const float d2 = dx * dx + dy * dy + dz * dz;
+          scratch[count] = d2;
+          count += d2 < guard_sq ? 1 : 0;  // branchless: most candidates are rejected
         }
       }
-      if (count > k) {
-        std::nth_element(scratch, scratch + (k - 1), scratch + count);
-        count = k;
-      }
-      break;
-    } else if (covers_all) {
-      break;
     }
+    if (count >= k || covers_all) break;
+    radius = std::max(radius * 1.5f, 0.5f * cell_);
+  }
+  if (count > k) {
+    std::nth_element(scratch, scratch + (k - 1), scratch + count);
+    count = k;  // the rest can never enter the k nearest
   }
   std::sort(scratch, scratch + count);
   std::copy(scratch, scratch + count, out_sq_dist);
+  if (count > 0) radius_hint = std::sqrt(scratch[count - 1]) * 1.1f;
   return count;
 }
 

@@ -47,8 +47,9 @@ Status StatisticalOutlierRemoval::run(const PointCloud& in, PointCloud& out) {
   const std::vector<std::uint32_t>& order = grid_.cell_order();
 
   scratch_.resize(n_valid);
-  auto mean_distance = [&](std::size_t i, float* scratch, float* d2) {
-    const int found = grid_.nearest_k_sq_dist(in.x[i], in.y[i], in.z[i], k1, d2, scratch);
+  auto mean_distance = [&](std::size_t i, float* scratch, float* d2, float& radius_hint) {
+    const int found =
+        grid_.nearest_k_sq_dist(in.x[i], in.y[i], in.z[i], k1, d2, scratch, radius_hint);
     double sum = 0;
     for (int j = 1; j < found; ++j) sum += std::sqrt(static_cast<double>(d2[j]));
     return static_cast<float>(sum / config_.mean_k);
@@ -67,16 +68,19 @@ Status StatisticalOutlierRemoval::run(const PointCloud& in, PointCloud& out) {
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, n, 2048), [&](const tbb::blocked_range<std::size_t>& r) {
           Scratch& s = scratch.local();
+          float radius_hint = 0.0f;
           for (std::size_t i = r.begin(); i < r.end(); ++i)
-            distances_[i] =
-                in.is_finite(i) ? mean_distance(i, s.candidates.data(), s.d2.data()) : 0.0f;
+            distances_[i] = in.is_finite(i)
+                                ? mean_distance(i, s.candidates.data(), s.d2.data(), radius_hint)
+                                : 0.0f;
         });
     done = true;
   }
 #endif
   if (!done) {
+    float radius_hint = 0.0f;  // neighbouring queries have similar k-th distances
     for (std::uint32_t i : order)
-      distances_[i] = mean_distance(i, scratch_.data(), knn_sq_dist_.data());
+      distances_[i] = mean_distance(i, scratch_.data(), knn_sq_dist_.data(), radius_hint);
   }
 
   double sum = 0, sq_sum = 0;

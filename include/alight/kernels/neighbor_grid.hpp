@@ -60,6 +60,12 @@ class NeighborGrid {
   // must hold size() floats. Returns how many were found.
   int nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist,
                         float* scratch) const;
+  // Same, seeded with `radius_hint` (metres, <= 0: none), the expected k-th distance: the
+  // search scans the box q ± hint first and widens only when that cannot prove the answer.
+  // On return the hint is set from this query's k-th distance, so a caller visiting queries in
+  // cell_order() passes it on from one query to the next. Results do not depend on the hint.
+  int nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist, float* scratch,
+                        float& radius_hint) const;
 
  private:
   int cell_coord(float v, int axis) const {
