@@ -12,32 +12,53 @@
 #endif
 
 namespace alight::kernels {
+namespace {
+
+// floor(v) as int64 for finite |v| < 2^63, equal to int64(std::floor(v)) but branch-free
+// without SSE4.1's roundss (truncate, then step down where truncation rounded up).
+inline std::int64_t floor_to_int64(float v) {
+  const std::int64_t t = static_cast<std::int64_t>(v);
+  return t - (static_cast<float>(t) > v ? 1 : 0);
+}
+
+}  // namespace
 
 void radix_sort_pairs(std::uint64_t* keys, std::uint32_t* values, std::uint64_t* keys_tmp,
                       std::uint32_t* values_tmp, std::size_t n, int key_bits,
                       std::vector<std::uint32_t>& histogram) {
-  constexpr int kDigitBits = 11;
-  constexpr std::size_t kBuckets = std::size_t{1} << kDigitBits;
-  if (histogram.size() < kBuckets) histogram.resize(kBuckets);
-  const int passes = (key_bits + kDigitBits - 1) / kDigitBits;
+  // Fewest passes of at most 13-bit digits (a 24-bit key: 2 passes of 12 bits, not 3 of 11).
+  constexpr int kMaxDigitBits = 13;
+  const int passes = std::max(1, (key_bits + kMaxDigitBits - 1) / kMaxDigitBits);
+  const int digit_bits = (key_bits + passes - 1) / passes;
+  const std::size_t buckets = std::size_t{1} << std::max(1, digit_bits);
+  const std::uint64_t mask = buckets - 1;
+  if (histogram.size() < passes * buckets) histogram.resize(passes * buckets);
+  // All digit histograms in one read of the keys (the scatters are the bandwidth cost).
+  std::uint32_t* hist = histogram.data();
+  std::memset(hist, 0, passes * buckets * sizeof(std::uint32_t));
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint64_t k = keys[i];
+    for (int pass = 0; pass < passes; ++pass)
+      ++hist[pass * buckets + ((k >> (pass * digit_bits)) & mask)];
+  }
   std::uint64_t* src_k = keys;
   std::uint32_t* src_v = values;
   std::uint64_t* dst_k = keys_tmp;
   std::uint32_t* dst_v = values_tmp;
   for (int pass = 0; pass < passes; ++pass) {
-    const int shift = pass * kDigitBits;
-    std::uint32_t* h = histogram.data();
-    std::memset(h, 0, kBuckets * sizeof(std::uint32_t));
-    for (std::size_t i = 0; i < n; ++i) ++h[(src_k[i] >> shift) & (kBuckets - 1)];
+    const int shift = pass * digit_bits;
+    std::uint32_t* h = hist + pass * buckets;
+    if (n > 0 && h[(src_k[0] >> shift) & mask] == n) continue;  // one digit: no-op
     std::uint32_t sum = 0;
-    for (std::size_t b = 0; b < kBuckets; ++b) {
+    for (std::size_t b = 0; b < buckets; ++b) {
       const std::uint32_t c = h[b];
       h[b] = sum;
       sum += c;
     }
     for (std::size_t i = 0; i < n; ++i) {
-      const std::uint32_t pos = h[(src_k[i] >> shift) & (kBuckets - 1)]++;
-      dst_k[pos] = src_k[i];
+      const std::uint64_t k = src_k[i];
+      const std::uint32_t pos = h[(k >> shift) & mask]++;
+      dst_k[pos] = k;
       dst_v[pos] = src_v[i];
     }
     std::swap(src_k, dst_k);
@@ -68,7 +89,7 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
   index_.reserve(max_points);
   index_tmp_.reserve(max_points);
   labels_scratch_.reserve(max_points);
-  histogram_.resize(std::size_t{1} << 11);
+  histogram_.resize(std::size_t{5} << 13);  // 64-bit keys: up to 5 digits of 13 bits
   configured_ = true;
   return Status::ok();
 }
@@ -135,9 +156,9 @@ Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
   index_tmp_.resize(n);
 
   auto key_of = [&](std::size_t i) {
-    const std::int64_t ix = static_cast<std::int64_t>(std::floor(in.x[i] * inv[0])) - min_b[0];
-    const std::int64_t iy = static_cast<std::int64_t>(std::floor(in.y[i] * inv[1])) - min_b[1];
-    const std::int64_t iz = static_cast<std::int64_t>(std::floor(in.z[i] * inv[2])) - min_b[2];
+    const std::int64_t ix = floor_to_int64(in.x[i] * inv[0]) - min_b[0];
+    const std::int64_t iy = floor_to_int64(in.y[i] * inv[1]) - min_b[1];
+    const std::int64_t iz = floor_to_int64(in.z[i] * inv[2]) - min_b[2];
     return static_cast<std::uint64_t>(ix) + static_cast<std::uint64_t>(iy) * mul_y +
            static_cast<std::uint64_t>(iz) * mul_z;
   };
@@ -173,22 +194,26 @@ Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
   radix_sort_pairs(keys_.data(), index_.data(), keys_tmp_.data(), index_tmp_.data(), n, key_bits,
                    histogram_);
 
-  // Count voxels to size the output once.
+  // Find the voxel runs once (their starts go to the sort's now free scratch), counting the
+  // kept voxels to size the output once.
   const std::size_t min_pts = static_cast<std::size_t>(std::max(1, config_.min_points_per_voxel));
-  std::size_t kept = 0;
+  std::uint32_t* run_start = index_tmp_.data();
+  std::size_t runs = 0, kept = 0;
   for (std::size_t i = 0; i < n;) {
     std::size_t j = i + 1;
-    while (j < n && keys_[j] == keys_[i]) ++j;
-    ++occupied_voxels_;
-    if (j - i >= min_pts) ++kept;
+    const std::uint64_t key = keys_[i];
+    while (j < n && keys_[j] == key) ++j;
+    run_start[runs++] = static_cast<std::uint32_t>(i);
+    kept += j - i >= min_pts ? 1 : 0;
     i = j;
   }
+  occupied_voxels_ = runs;
   out.resize(kept);
 
   std::size_t o = 0;
-  for (std::size_t i = 0; i < n;) {
-    std::size_t j = i + 1;
-    while (j < n && keys_[j] == keys_[i]) ++j;
+  for (std::size_t r = 0; r < runs; ++r) {
+    const std::size_t i = run_start[r];
+    const std::size_t j = r + 1 < runs ? run_start[r + 1] : n;
     if (j - i >= min_pts) {
       double sx = 0, sy = 0, sz = 0;
       for (std::size_t t = i; t < j; ++t) {
@@ -202,14 +227,19 @@ Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
       out.y[o] = static_cast<float>(sy * inv_count);
       out.z[o] = static_cast<float>(sz * inv_count);
       if (out.has_color) {
-        double c[4] = {0, 0, 0, 0};
+        // Integer sums are exact (and equal to the double sums PCL forms): < 2^40 ≪ 2^53.
+        std::uint64_t c0 = 0, c1 = 0, c2 = 0, c3 = 0;
         for (std::size_t t = i; t < j; ++t) {
           const std::uint32_t v = in.rgba[index_[t]];
-          for (int ch = 0; ch < 4; ++ch) c[ch] += (v >> (8 * ch)) & 0xffu;
+          c0 += v & 0xffu;
+          c1 += (v >> 8) & 0xffu;
+          c2 += (v >> 16) & 0xffu;
+          c3 += v >> 24;
         }
+        const std::uint64_t c[4] = {c0, c1, c2, c3};
         std::uint32_t packed = 0;
         for (int ch = 0; ch < 4; ++ch)
-          packed |= static_cast<std::uint32_t>(c[ch] * inv_count) << (8 * ch);
+          packed |= static_cast<std::uint32_t>(static_cast<double>(c[ch]) * inv_count) << (8 * ch);
         out.rgba[o] = packed;
       }
       if (out.has_label) {
@@ -231,7 +261,6 @@ Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
       }
       ++o;
     }
-    i = j;
   }
   return Status::ok();
 }
