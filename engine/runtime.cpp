@@ -364,8 +364,10 @@ void Runtime::call(Node& n, ThreadState& ts, const MsgHeader& header) {
   if (n.deadline_ns > 0 && dt > n.deadline_ns) {
     ++n.stats.deadline_misses;
     if (trace_) trace_emit('i', "deadline_miss", dt);
-    if (n.on_miss == OnMiss::kSkipNext) n.skip_pending = true;
-    if (n.on_miss == OnMiss::kDegrade) {
+    // Deterministic replay counts misses but does not act on them: what a policy does
+    // depends on timing, and the outputs must not.
+    if (n.on_miss == OnMiss::kSkipNext && !options_.deterministic) n.skip_pending = true;
+    if (n.on_miss == OnMiss::kDegrade && !options_.deterministic) {
       n.degraded = true;
       n.on_time_streak = 0;
     }
@@ -454,6 +456,7 @@ void Runtime::build_summary(TimeNs wall_ns) {
     for (auto* out : n.stage->outputs()) {
       ns.pool_exhausted += out->pool_exhausted();
       digest = combine_digest(digest, out->digest());
+      ns.digest = combine_digest(ns.digest, out->digest());
     }
     if (n.is_sink()) e2e.merge(n.stats.end_to_end);
     r.nodes.push_back(ns);

@@ -83,6 +83,11 @@ std::string RunSummary::to_json() const {
     s["stuck_reports"] = n.stuck_reports;
     s["pool_exhausted"] = n.pool_exhausted;
     s["allocs_after_warmup"] = n.allocs_after_warmup;
+    if (deterministic) {
+      char hex[32];
+      std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(n.digest));
+      s["digest"] = hex;  // where two replays first differ
+    }
     s["latency_ms"] = {{"p50", n.p50_ms},
                        {"p90", n.p90_ms},
                        {"p99", n.p99_ms},

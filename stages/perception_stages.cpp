@@ -12,15 +12,21 @@ kernels::ImageView<T> view_of(const cv::Mat& m) {
   return {m.ptr<T>(), m.cols, m.rows, static_cast<std::ptrdiff_t>(m.step)};
 }
 
-void copy_points(const kernels::LabelledPoints& src, kernels::PointCloud& dst) {
+// Copies the points, leaving out those without a class unless keep_unknown.
+void copy_points(const kernels::LabelledPoints& src, bool keep_unknown, kernels::PointCloud& dst) {
+  constexpr auto kUnknown = static_cast<std::uint8_t>(SemanticClass::kUnknown);
   dst.resize(src.size);
+  std::size_t n = 0;
   for (std::size_t i = 0; i < src.size; ++i) {
-    dst.x[i] = src.x[i];
-    dst.y[i] = src.y[i];
-    dst.z[i] = src.z[i];
-    if (dst.has_label) dst.label[i] = src.label[i];
+    if (!keep_unknown && src.label[i] == kUnknown) continue;
+    dst.x[n] = src.x[i];
+    dst.y[n] = src.y[i];
+    dst.z[n] = src.z[i];
+    if (dst.has_label) dst.label[n] = src.label[i];
+    ++n;
   }
-  dst.width = static_cast<std::uint32_t>(src.size);
+  dst.resize(n);
+  dst.width = static_cast<std::uint32_t>(n);
   dst.height = 1;
 }
 }  // namespace
@@ -148,6 +154,8 @@ void CloudStage::declare(ParamTable<Config>& t) {
   t.add("pixel_stride", &Config::pixel_stride, "px", "use every n-th pixel in x and y", 1, 16);
   t.add("min_disparity_px", &Config::min_disparity_px, "px", "disparities at or below are invalid",
         0, 1e3);
+  t.add("unknown_is_unsafe", &Config::unknown_is_unsafe,
+        "points outside the RGB view count as unsafe evidence (default: no evidence)");
 }
 
 Status CloudStage::configure(const Config& c) {
@@ -201,8 +209,8 @@ Status CloudStage::process(engine::Context&) {
   totals_.outside_rgb += stats_.outside_rgb;
   totals_.safe += stats_.safe;
   totals_.unsafe += stats_.unsafe;
-  copy_points(safe_pts_, s->points);
-  copy_points(unsafe_pts_, u->points);
+  copy_points(safe_pts_, true, s->points);
+  copy_points(unsafe_pts_, config_.unknown_is_unsafe, u->points);
   s->pose = d.pose;
   u->pose = d.pose;
   safe.publish(std::move(s));

@@ -5,7 +5,8 @@
 // back-pressure instead of dropping, sources run as fast as consumers allow, optional inputs
 // wait for their producer to have handled the frame, and each output keeps a 64-bit digest
 // of everything it published. The combined digest is the same from run to run and from one
-// thread layout to another.
+// thread layout to another. Deadline misses are still counted, but on_miss policies
+// (skip_next, degrade) are not applied, since whether a call misses depends on timing.
 #pragma once
 
 #include <atomic>
@@ -37,6 +38,7 @@ struct NodeSummary {
   std::string name, type, thread;
   std::uint64_t calls = 0, failures = 0, deadline_misses = 0, skipped = 0, missed_ticks = 0,
                 degraded_calls = 0, stuck_reports = 0, pool_exhausted = 0, allocs_after_warmup = 0;
+  std::uint64_t digest = 0;  // deterministic mode: of everything this stage published
   double p50_ms = 0, p90_ms = 0, p99_ms = 0, max_ms = 0, mean_ms = 0, deadline_ms = 0;
   std::string first_error;
 };

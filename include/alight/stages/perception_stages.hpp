@@ -82,7 +82,9 @@ class DisparityStage final : public engine::Stage {
 // unknown (unsafe).
 //   inputs:  disparity (Disparity), labels (Labels)
 //   outputs: safe (Cloud in S), unsafe (Cloud in S)
-//   params:  max_range_m (20), pixel_stride (2), min_disparity_px (0)
+//   params:  max_range_m (20), pixel_stride (2), min_disparity_px (0),
+//            unknown_is_unsafe (false): points outside the RGB view have no class; by default
+//            they give no evidence at all (they are unknown, not unsafe)
 //   dropped and counted: invalid disparities, NaN/inf, behind the camera, beyond range
 //   memory:  width·height/stride² points per output message, reserved in start()
 class CloudStage final : public engine::Stage {
@@ -91,6 +93,7 @@ class CloudStage final : public engine::Stage {
     double max_range_m = 20.0;
     int pixel_stride = 2;
     double min_disparity_px = 0.0;
+    bool unknown_is_unsafe = false;
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Runs graphs/landing.yaml on every shipped scenario and prints the map accuracy, the safe
+# precision and the false-safe cells inside chosen patches, one line per scenario.
+#   tools/eval-landing.sh [--ground-truth-labels] [--json] [SCENARIO.yaml...]
+# Needs a built binary (BUILD_DIR, default build). Each run takes about half a minute.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD_DIR=${BUILD_DIR:-build}
+mode=model json=0 scenarios=()
+for arg in "$@"; do
+  case "$arg" in
+    --ground-truth-labels) mode=ground_truth ;;
+    --json) json=1 ;;
+    -h|--help) sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -*) echo "eval-landing: unknown option '$arg' (see --help)" >&2; exit 2 ;;
+    *) scenarios+=("$arg") ;;
+  esac
+done
+[ ${#scenarios[@]} -gt 0 ] || scenarios=(graphs/scenarios/hall_*.yaml graphs/scenarios/outdoor_field.yaml)
+out=$(mktemp -d)
+i=0
+for s in "${scenarios[@]}"; do
+  i=$((i + 1))
+  name=$(basename "$s" .yaml)
+  [ "$json" = 1 ] || printf '[%d/%d] %s ... ' "$i" "${#scenarios[@]}" "$name" >&2
+  "$BUILD_DIR/tools/alight" run graphs/landing.yaml --json --set "driver.scenario=$s" \
+    --set "segment.mode=$mode" --set "map_report.out_dir=$out/$name" > "$out/$name.json"
+  [ "$json" = 1 ] || echo "done" >&2
+done
+python3 - "$out" "$json" "$mode" "${scenarios[@]}" <<'PY'
+import json, os, sys
+out, as_json, mode, scen = sys.argv[1], sys.argv[2] == "1", sys.argv[3], sys.argv[4:]
+rows = []
+for s in scen:
+    name = os.path.basename(s)[:-5]
+    r = json.load(open(os.path.join(out, name + ".json")))
+    m = r.get("reports", {}).get("map_report", {})
+    site = r.get("reports", {}).get("assess", {}).get("site")
+    rows.append({"scenario": name, "labels": mode, "frames": r["frames"],
+                 "accuracy": m.get("accuracy"), "precision_safe": m.get("precision_safe"),
+                 "false_safe_in_chosen_patches": m.get("false_safe_in_chosen_patches"),
+                 "evaluated_cells": m.get("evaluated"), "site": site})
+if as_json:
+    print(json.dumps(rows, indent=2))
+else:
+    print(f"{'scenario':34s} {'frames':>6s} {'accuracy':>9s} {'precision':>9s} {'false-safe':>10s}")
+    for r in rows:
+        print(f"{r['scenario']:34s} {r['frames']:6d} {100*r['accuracy']:8.2f}% "
+              f"{100*r['precision_safe']:8.2f}% {r['false_safe_in_chosen_patches']:10d}")
+    acc = [r["accuracy"] for r in rows]
+    print(f"mean accuracy {100*sum(acc)/len(acc):.2f}% over {len(rows)} scenarios "
+          f"({mode} labels); worst {100*min(acc):.2f}%")
+PY
