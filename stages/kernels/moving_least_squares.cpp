@@ -39,18 +39,12 @@ MovingLeastSquares::Result MovingLeastSquares::project(const PointCloud& in, std
   const float qx = in.x[i], qy = in.y[i], qz = in.z[i];
   const float radius = static_cast<float>(config_.search_radius_m);
   const int cap = config_.max_neighbors;
-  int count = 0;
   // Gather neighbours relative to q, in double (exact: float differences fit in double).
-  grid_.for_each_within(qx, qy, qz, radius, [&](std::uint32_t j, float) {
-    if (count == cap) {
-      truncated = true;
-      return;
-    }
-    rel[3 * count + 0] = static_cast<double>(in.x[j]) - qx;
-    rel[3 * count + 1] = static_cast<double>(in.y[j]) - qy;
-    rel[3 * count + 2] = static_cast<double>(in.z[j]) - qz;
-    ++count;
-  });
+  int count = grid_.gather_offsets_within(qx, qy, qz, radius, cap, rel);
+  if (count > cap) {
+    truncated = true;
+    count = cap;
+  }
   if (count < 3) return res;
 
   Eigen::Vector3d s1 = Eigen::Vector3d::Zero();

@@ -144,6 +144,35 @@ void NeighborGrid::scan_row_knn(int x0, int x1, int y, int z, float qx, float qy
   }
 }
 
+int NeighborGrid::gather_offsets_within(float qx, float qy, float qz, float radius_m, int cap,
+                                        double* offsets) const {
+  if (sorted_index_.empty()) return 0;
+  const float r2 = radius_m * radius_m;
+  const int x0 = cell_coord(qx - radius_m, 0), x1 = cell_coord(qx + radius_m, 0);
+  const int y0 = cell_coord(qy - radius_m, 1), y1 = cell_coord(qy + radius_m, 1);
+  const int z0 = cell_coord(qz - radius_m, 2), z1 = cell_coord(qz + radius_m, 2);
+  int count = 0;
+  for (int z = z0; z <= z1; ++z) {
+    for (int y = y0; y <= y1; ++y) {
+      const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
+      const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
+      for (std::uint32_t i = b; i < e; ++i) {
+        const float px = pts_[i].x, py = pts_[i].y, pz = pts_[i].z;
+        const float dx = qx - px, dy = qy - py, dz = qz - pz;
+        const float d2 = dx * dx + dy * dy + dz * dz;
+        if (count < cap) {  // predictable; the distance test below is not, so it is arithmetic
+          double* o = offsets + 3 * count;
+          o[0] = static_cast<double>(px) - qx;
+          o[1] = static_cast<double>(py) - qy;
+          o[2] = static_cast<double>(pz) - qz;
+        }
+        count += d2 < r2 ? 1 : 0;
+      }
+    }
+  }
+  return count;
+}
+
 int NeighborGrid::nearest_k(float qx, float qy, float qz, int k, std::uint32_t* out_index,
                             float* out_sq_dist) const {
   if (sorted_index_.empty() || k <= 0) return 0;

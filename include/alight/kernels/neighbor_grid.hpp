@@ -49,6 +49,13 @@ class NeighborGrid {
   template <typename Visit>
   void for_each_within(float qx, float qy, float qz, float radius_m, Visit&& visit) const;
 
+  // Writes p - q (double, x y z interleaved) for the first `cap` indexed points with
+  // d² < radius², in for_each_within's order, to `offsets` (3·cap doubles). Returns how many
+  // points are within the radius (more than cap means truncated). Branch-free in the distance
+  // test and reads only the cell-ordered copy, so it is much faster than for_each_within.
+  int gather_offsets_within(float qx, float qy, float qz, float radius_m, int cap,
+                            double* offsets) const;
+
   // The k nearest indexed points of q (q itself included when indexed), sorted by increasing
   // squared distance (ties by original index). Returns how many were found (< k only when the
   // index holds fewer than k points). Outputs must hold k entries.
