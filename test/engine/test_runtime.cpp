@@ -216,6 +216,24 @@ TEST(Runtime, DigestChangesWithTheData) {
   EXPECT_NE(rt.summary().digest, base);
 }
 
+TEST(Runtime, DeterministicModeCountsMissesButIgnoresTheirPolicies) {
+  std::int64_t n = 0;
+  const auto base = deterministic_digest(false, &n);
+  std::string yaml = kDiamond;
+  const std::string left = "{name: left, stage: busy, params: {cost_us: 5}}";
+  yaml.replace(yaml.find(left), left.size(),
+               "{name: left, stage: busy, params: {cost_us: 50}, deadline_ms: 0.001, "
+               "on_miss: skip_next}");
+  auto g = build(yaml);
+  Runtime rt(*g);
+  RunOptions o = quiet();
+  o.deterministic = true;
+  ASSERT_TRUE(rt.run(o).is_ok());
+  EXPECT_EQ(node(rt.summary(), "left").deadline_misses, 400u);
+  EXPECT_EQ(node(rt.summary(), "left").skipped, 0u);
+  EXPECT_EQ(rt.summary().digest, base);
+}
+
 // A stage that allocates on every call, to show the allocation check can fail.
 class AllocatingStage final : public Stage {
  public:
