@@ -13,7 +13,7 @@ nodes:
      core: 1}
   - {name: disparity, stage: disparity, params: {num_disparities: 64, block_size: 5},
      deadline_ms: 150, core: 0}
-  - {name: cloud, stage: cloud, params: {pixel_stride: 2, max_range_m: 12}, deadline_ms: 10,
+  - {name: cloud, stage: cloud, params: {pixel_stride: 2, max_range_m: 7}, deadline_ms: 10,
      thread: geometry}
   - {name: voxel, stage: voxel, params: {leaf_size_m: 0.1}, deadline_ms: 10, thread: geometry}
   - {name: outliers, stage: outliers, params: {mean_k: 10, stddev_mul: 1.0}, deadline_ms: 10,

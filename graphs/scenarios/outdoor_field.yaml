@@ -18,6 +18,8 @@ generate:
   - {density_per_m2: 0.01, height_range_m: [2.5, 6], types: [tree], min_gap_m: 1.0}
   - {density_per_m2: 0.02, height_range_m: [0.3, 1.0], types: [bush], min_gap_m: 0.5}
   - {count: 6, height_range_m: [1.6, 1.9], types: [person], min_gap_m: 1.0}
-rig: {mount: tilted45}
+# A 12 cm stereo baseline (ZED 2 class): at 4 m altitude and 45 degrees a 5 cm one gives
+# ~0.3 m depth noise, far above the 0.05 m roughness limit.
+rig: {mount: tilted45, stereo: {fx: 430, fy: 430, cx: 319.5, cy: 239.5, baseline_m: 0.12}}
 path: {type: lawnmower, center: [20, 15], size: [34, 24], spacing_m: 4.0, altitude_m: 4.0,
        speed_mps: 2.0, yaw: fixed}
