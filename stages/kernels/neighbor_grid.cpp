@@ -247,7 +247,9 @@ int NeighborGrid::nearest_k_sq_dist(float qx, float qy, float qz, int k, float* 
     }
     const bool covers_all = guard == std::numeric_limits<float>::infinity();
     // Shrink the guard by a hair so float rounding in the cell arithmetic cannot hide a point.
-    const float shrunk = std::max(0.0f, guard * 0.999f - 1e-6f * cell_);
+    // Keeping only d < min(guard, radius) is still exact once k are kept (the rest are farther
+    // than all of them) and keeps ~k candidates instead of the whole block's.
+    const float shrunk = std::max(0.0f, std::min(guard * 0.999f - 1e-6f * cell_, radius));
     const float guard_sq = covers_all ? guard : shrunk * shrunk;
     count = 0;
     for (int z = lo[2]; z <= hi[2]; ++z) {
