@@ -109,6 +109,7 @@ def main():
     p.add_argument("--height", type=int, default=None, help="input height (default: checkpoint's)")
     p.add_argument("--width", type=int, default=None, help="input width (default: checkpoint's)")
     a = p.parse_args()
+    torch.set_num_threads(1)  # export/reference are tiny; leave the other core free
     ckpt = torch.load(a.checkpoint, map_location="cpu")
     model = BiSeNetV2(ckpt["num_classes"], ckpt["width"], boosters=False)
     missing, _ = model.load_state_dict(ckpt["model"], strict=False)

@@ -23,6 +23,7 @@ def main():
     p.add_argument("out_dir")
     p.add_argument("--size", default="160x120", help="reference input WxH (kept small)")
     a = p.parse_args()
+    torch.set_num_threads(1)  # export/reference are tiny; leave the other core free
     ckpt = torch.load(a.checkpoint, map_location="cpu")
     model = BiSeNetV2(ckpt["num_classes"], ckpt["width"], boosters=False)
     model.load_state_dict(ckpt["model"], strict=False)

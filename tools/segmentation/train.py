@@ -9,6 +9,12 @@ power 0.9 down to 1e-4, iteration based; augmentation by random resize (0.75-1.5
 crop, flip and photometric distortion; cross entropy on the main head plus the four booster
 heads (weight 1 each), unknown pixels (255) ignored. With --minutes the iteration count is
 re-fitted after a warm-up so the run ends on time and the poly schedule still reaches its end.
+
+Options beyond the plain recipe (used for the committed model's third and fourth stages, see
+models/README.md): --ohem 0.7 is BiSeNetV2's online hard example mining (only pixels whose
+true-class probability is below 0.7 count, at least 1/16 of the valid pixels);
+--class-weight-power 0.5 weights each class by freq^-0.5 over the training labels (a
+deviation from the paper, for the rare people, buildings and rock pixels).
 """
 import argparse
 import json
@@ -31,6 +37,41 @@ CLASS_NAMES = ["water", "people_animals", "sky", "trees", "man_made_obstacles",
 
 def poly_lr(it, total, base, minimum, power=0.9):
     return (base - minimum) * (1 - min(it, total) / total) ** power + minimum
+
+
+def class_weights(labels, num_classes, power, max_weight):
+    """Class-balanced loss weights w_c ~ freq_c^-power over the training labels, normalised so
+    the pixel-weighted mean weight is 1, clipped to max_weight (absent classes get 0)."""
+    count = np.bincount(labels[labels != ds.IGNORE].ravel(), minlength=num_classes)[:num_classes]
+    freq = count / max(count.sum(), 1)
+    w = np.where(freq > 0, np.maximum(freq, 1e-12) ** -power, 0.0)
+    w /= max((freq * w).sum(), 1e-12)
+    return np.minimum(w, max_weight).astype(np.float32), freq
+
+
+def seg_loss(logits, target, weight, ohem_thresh, ohem_min_frac):
+    """Cross entropy (optionally class-weighted), unknown pixels ignored. With ohem_thresh > 0:
+    online hard example mining as BiSeNetV2 uses it - only pixels whose true-class probability
+    is below ohem_thresh count, but at least ohem_min_frac of the valid pixels (the hardest)."""
+    if ohem_thresh <= 0:
+        return F.cross_entropy(logits, target, weight=weight, ignore_index=ds.IGNORE)
+    pixel = F.cross_entropy(logits, target, weight=weight, ignore_index=ds.IGNORE,
+                            reduction="none").flatten()
+    valid = target.flatten() != ds.IGNORE
+    n_valid = int(valid.sum())
+    if n_valid == 0:
+        return logits.sum() * 0
+    with torch.no_grad():
+        prob = F.softmax(logits, 1).gather(1, target.clamp(max=logits.shape[1] - 1)
+                                           .unsqueeze(1)).flatten()
+        prob = torch.where(valid, prob, torch.ones_like(prob))
+        min_kept = max(1, int(ohem_min_frac * n_valid))
+        kth = torch.kthvalue(prob, min(min_kept, prob.numel())).values
+        keep = valid & (prob <= torch.maximum(kth, torch.tensor(ohem_thresh)))
+    if weight is None:
+        return pixel[keep].mean()
+    w = weight[target.flatten().clamp(max=logits.shape[1] - 1)]
+    return pixel[keep].sum() / w[keep].sum().clamp(min=1e-12)
 
 
 def fmt_time(s):
@@ -59,6 +100,13 @@ def print_scores(s, names, file=sys.stdout):
           f"(pixel accuracy {100 * s['aacc']:.2f})", file=file)
 
 
+def make_ckpt(model, a, num_classes, in_h, in_w, iters, history):
+    return {"model": model.state_dict(), "num_classes": num_classes, "width": a.width,
+            "input_height": in_h, "input_width": in_w, "mean_bgr": MEAN_BGR, "scale": SCALE,
+            "class_names": CLASS_NAMES, "iters": iters, "history": list(history),
+            "args": vars(a)}
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--train", nargs="+", required=True, help="dataset directories")
@@ -79,6 +127,16 @@ def main():
     p.add_argument("--max-frames", type=int, default=None, help="per dataset directory")
     p.add_argument("--init", default=None, help="start from this checkpoint's weights "
                    "(fine-tuning, as the paper's second stage)")
+    p.add_argument("--class-weight-power", type=float, default=0.0,
+                   help="class-balanced loss weights freq^-power (0: plain cross entropy; "
+                   "0.5: inverse square root of the pixel frequency)")
+    p.add_argument("--class-weight-max", type=float, default=10.0)
+    p.add_argument("--ohem", type=float, default=0.0,
+                   help="OHEM probability threshold (BiSeNetV2: 0.7; 0: off)")
+    p.add_argument("--ohem-min-frac", type=float, default=1 / 16,
+                   help="OHEM keeps at least this fraction of the valid pixels")
+    p.add_argument("--save-every", type=int, default=0,
+                   help="also write the checkpoint every N iterations (0: only at the end)")
     a = p.parse_args()
 
     torch.set_num_threads(a.threads)
@@ -107,6 +165,13 @@ def main():
         model.load_state_dict(init["model"])
         print(f"train: starting from {a.init} ({init['iters']} iterations)", flush=True)
     params = sum(p.numel() for p in model.parameters())
+    weight = None
+    if a.class_weight_power > 0:
+        w, freq = class_weights(labels, num_classes, a.class_weight_power, a.class_weight_max)
+        weight = torch.from_numpy(w)
+        print("train: class weights " + ", ".join(
+            f"{n} {wc:.2f} ({100 * fc:.2f} %)" for n, wc, fc in zip(CLASS_NAMES, w, freq)),
+            flush=True)
     opt = torch.optim.SGD(model.parameters(), lr=a.lr, momentum=a.momentum,
                           weight_decay=a.weight_decay)
     aug = ds.Augment((crop_h, crop_w), seed=a.seed)
@@ -128,9 +193,9 @@ def main():
         for g in opt.param_groups:
             g["lr"] = lr
         out, aux = model(x)
-        loss = F.cross_entropy(out, y, ignore_index=ds.IGNORE)
+        loss = seg_loss(out, y, weight, a.ohem, a.ohem_min_frac)
         for o in aux:
-            loss = loss + F.cross_entropy(o, y, ignore_index=ds.IGNORE)
+            loss = loss + seg_loss(o, y, weight, a.ohem, a.ohem_min_frac)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -152,14 +217,13 @@ def main():
             print(line, file=sys.stderr, flush=True)
         if it % 50 == 0:
             history.append({"iter": it, "loss": ema, "lr": lr, "elapsed_s": elapsed})
+        if a.save_every and it % a.save_every == 0 and it < total:
+            torch.save(make_ckpt(model, a, num_classes, in_h, in_w, it, history), a.out)
     if tty:
         print(file=sys.stderr)
     train_s = time.time() - t0
 
-    ckpt = {"model": model.state_dict(), "num_classes": num_classes, "width": a.width,
-            "input_height": in_h, "input_width": in_w, "mean_bgr": MEAN_BGR, "scale": SCALE,
-            "class_names": CLASS_NAMES, "iters": total, "history": history,
-            "args": vars(a)}
+    ckpt = make_ckpt(model, a, num_classes, in_h, in_w, total, history)
     summary = {"iters": total, "train_minutes": round(train_s / 60, 2), "final_loss": ema,
                "params": params, "train_frames": len(images)}
     if val_images is not None:
