@@ -6,8 +6,10 @@
 //            next to their original indices, so a search streams through memory.
 //   Search   radius search visits every point with squared distance < r² (strict, as FLANN);
 //            kNN expands shells of cells until the k-th distance is proven (exact, not
-//            approximate). Squared distances are float sums ((dx²+dy²)+dz²), the same
-//            arithmetic as FLANN's L2, so results tie-break and threshold like PCL's KdTree.
+//            approximate); the distances-only kNN scans the box of a hinted radius (the previous
+//            query's k-th distance) and keeps only candidates inside it, widening on a miss.
+//            Squared distances are float sums ((dx²+dy²)+dz²), the same arithmetic as FLANN's L2,
+//            so results tie-break and threshold like PCL's KdTree.
 //   Params   cell size in metres at build(); the number of cells is capped at
 //            max(16·points, 2^18) by enlarging the cell, which keeps memory O(points) for any
 //            extent (searches stay exact, just slower for tiny radii in huge boxes).
