@@ -7,8 +7,12 @@ namespace alight::stages {
 using engine::ParamTable;
 
 namespace {
+// Reserves every field a filter may carry over from its input (kernels copy the input's
+// layout), so that no pooled message grows on its first use.
 void reserve_cloud(Cloud& c) {
+  c.points.has_label = true;
   c.points.reserve(kMaxCloudPoints);
+  c.points.has_label = false;
 }
 
 // Runs a cloud-to-cloud kernel into a fresh message that keeps the frame's pose.
