@@ -10,7 +10,7 @@ crop, flip and photometric distortion; cross entropy on the main head plus the f
 heads (weight 1 each), unknown pixels (255) ignored. With --minutes the iteration count is
 re-fitted after a warm-up so the run ends on time and the poly schedule still reaches its end.
 
-Options beyond the plain recipe (used for the committed model's third and fourth stages, see
+Options beyond the plain recipe (used for the committed model's third stage, see
 models/README.md): --ohem 0.7 is BiSeNetV2's online hard example mining (only pixels whose
 true-class probability is below 0.7 count, at least 1/16 of the valid pixels);
 --class-weight-power 0.5 weights each class by freq^-0.5 over the training labels (a
