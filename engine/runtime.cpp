@@ -173,6 +173,7 @@ void Runtime::thread_main(int gi) {
   }
   if (trace_) trace_->attach_this_thread(g.name);
   ts.ctx.clock_ = clock_.get();
+  const auto spin_ns = static_cast<TimeNs>(options_.idle_spin_us * 1e3);
 
   for (;;) {
     const std::uint32_t epoch = g.wake->epoch();
@@ -186,7 +187,7 @@ void Runtime::thread_main(int gi) {
       progress |= step(n, ts, &next_wake);
     }
     if (all_done) break;
-    if (!progress) g.wake->wait(epoch, next_wake);
+    if (!progress) g.wake->wait(epoch, next_wake, spin_ns);
   }
   Trace::detach_this_thread();
   threads_running_.fetch_sub(1, std::memory_order_acq_rel);

@@ -25,7 +25,7 @@ int run_main(int argc, char** argv) {
   std::vector<std::string> sets;
   bool json = false, deterministic = false, single_thread = false, lock_memory = false;
   std::int64_t frames = 0;
-  double duration_s = 0;
+  double duration_s = 0, idle_spin_us = 0;
   Args a("alight run",
          "Runs a dataflow graph and prints per-stage latency, deadline misses, "
          "drops and end-to-end latency.\nCtrl-C stops it cleanly: the sources stop, "
@@ -40,6 +40,8 @@ int run_main(int argc, char** argv) {
   a.flag("--single-thread", "run every stage on one thread (overrides the graph's layout)",
          &single_thread);
   a.flag("--mlock", "lock all memory (mlockall); warns when not permitted", &lock_memory);
+  a.option("--idle-spin-us", "US",
+           "idle threads spin this long before sleeping (lower latency, more CPU)", &idle_spin_us);
   a.option("--summary-out", "FILE", "also write the JSON summary to FILE", &summary_path);
   a.flag("--json", "print the summary as JSON instead of a table", &json);
   if (int rc = a.parse(argc, argv); rc >= 0) return rc;
@@ -67,6 +69,7 @@ int run_main(int argc, char** argv) {
   opt.trace_path = trace_path;
   opt.single_thread = single_thread;
   opt.lock_memory = lock_memory;
+  opt.idle_spin_us = idle_spin_us;
   engine::Runtime runtime(*graph);
   s = runtime.run(opt, &g_stop);
   std::signal(SIGINT, SIG_DFL);

@@ -18,6 +18,7 @@ namespace {
 // futex wake-ups of two threads. Reported as p50/p99 counters in microseconds.
 void BM_OneHopLatency(benchmark::State& state) {
   const bool pinned = state.range(0) != 0;
+  const double spin_us = static_cast<double>(state.range(1));
   double p50 = 0, p99 = 0, frames = 0;
   for (auto _ : state) {
     GraphSpec spec;
@@ -40,6 +41,7 @@ void BM_OneHopLatency(benchmark::State& state) {
     Runtime rt(*g);
     RunOptions o;
     o.quiet = true;
+    o.idle_spin_us = spin_us;
     if (!rt.run(o).is_ok()) state.SkipWithError("run failed");
     p50 = rt.summary().e2e_p50_ms * 1e3;
     p99 = rt.summary().e2e_p99_ms * 1e3;
@@ -49,7 +51,13 @@ void BM_OneHopLatency(benchmark::State& state) {
   state.counters["p99_us"] = p99;
   state.counters["frames"] = frames;
 }
-BENCHMARK(BM_OneHopLatency)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(1);
+// Args: pinned (1/0), idle spin in microseconds before sleeping.
+BENCHMARK(BM_OneHopLatency)
+    ->Args({1, 0})
+    ->Args({0, 0})
+    ->Args({1, 50})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1);
 
 void BM_TraceEventOn(benchmark::State& state) {
   Trace trace;

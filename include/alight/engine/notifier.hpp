@@ -29,7 +29,24 @@ class Notifier {
 
   // Sleeps until notify() moves the epoch away from `seen`, or until the absolute monotonic
   // time deadline_ns (0 = no deadline). Spurious returns are allowed; callers rescan.
-  void wait(std::uint32_t seen, TimeNs deadline_ns) {
+  void wait(std::uint32_t seen, TimeNs deadline_ns, TimeNs spin_ns = 0) {
+    // Optional bounded spin first: a frame that arrives within spin_ns is picked up without
+    // the futex round trip (a few microseconds), at the cost of CPU while idle.
+    if (spin_ns > 0) {
+      timespec t0;
+      clock_gettime(CLOCK_MONOTONIC, &t0);
+      const TimeNs end = static_cast<TimeNs>(t0.tv_sec) * kNsPerSec + t0.tv_nsec + spin_ns;
+      for (int i = 0;; ++i) {
+        if (epoch_.load(std::memory_order_acquire) != seen) return;
+        __builtin_ia32_pause();
+        if ((i & 63) == 63) {
+          timespec t;
+          clock_gettime(CLOCK_MONOTONIC, &t);
+          const TimeNs now = static_cast<TimeNs>(t.tv_sec) * kNsPerSec + t.tv_nsec;
+          if (now >= end || (deadline_ns > 0 && now >= deadline_ns)) break;
+        }
+      }
+    }
     waiters_.fetch_add(1, std::memory_order_seq_cst);
     if (epoch_.load(std::memory_order_seq_cst) == seen) {
       timespec ts;

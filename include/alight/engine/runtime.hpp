@@ -32,6 +32,7 @@ struct RunOptions {
   bool single_thread = false;       // run every node on one thread (overrides thread groups)
   double watchdog_factor = 10.0;    // a call longer than factor x deadline is reported as stuck
   bool quiet = false;               // no warnings on stderr
+  double idle_spin_us = 0.0;        // an idle thread spins this long before it sleeps
 };
 
 struct NodeSummary {
