@@ -121,8 +121,8 @@ Status RecorderStage::configure(const Config& c) {
   return Status::ok();
 }
 Status RecorderStage::start(engine::StartContext& sc) {
-  auto rig = sc.board().get<RigCalibration>(kBoardRig);
-  if (!rig) return Status(StatusCode::kFailedPrecondition, "recorder: no camera rig on the board");
+  std::shared_ptr<const RigCalibration> rig;
+  ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
   return DatasetWriter::open(config_.out_dir, *rig, DatasetWriter::Config{}, &writer_);
 }
 Status RecorderStage::process(engine::Context&) {

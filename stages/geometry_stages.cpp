@@ -129,8 +129,8 @@ Status PlanesStage::configure(const Config& c) {
   return ransac_.configure(k, kMaxCloudPoints);
 }
 Status PlanesStage::start(engine::StartContext& sc) {
-  auto rig = sc.board().get<RigCalibration>(kBoardRig);
-  if (!rig) return Status(StatusCode::kFailedPrecondition, "no camera rig on the board (driver?)");
+  std::shared_ptr<const RigCalibration> rig;
+  ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
   T_B_S_ = rig->T_B_S;
   world_.reserve(kMaxCloudPoints);
   evidence.set_slot_init([](Evidence& e) {

@@ -82,8 +82,8 @@ Status AssessStage::configure(const Config& c) {
   return Status::ok();
 }
 Status AssessStage::start(engine::StartContext& sc) {
-  auto map = sc.board().get<kernels::GridMap>("grid_map");
-  if (!map) return Status(StatusCode::kFailedPrecondition, "assess needs a grid stage upstream");
+  std::shared_ptr<const kernels::GridMap> map;
+  ALIGHT_RETURN_IF_ERROR(sc.board().require("grid_map", "the grid stage", &map));
   kernels::Assessor::Config a;
   a.drone_diameter_m = config_.drone_diameter_m;
   a.patch_scale = config_.patch_scale;
@@ -146,9 +146,8 @@ Status MapReportStage::configure(const Config& c) {
   return Status::ok();
 }
 Status MapReportStage::start(engine::StartContext& sc) {
-  auto map = sc.board().get<kernels::GridMap>("grid_map");
-  if (!map)
-    return Status(StatusCode::kFailedPrecondition, "map_report needs a grid stage upstream");
+  std::shared_ptr<const kernels::GridMap> map;
+  ALIGHT_RETURN_IF_ERROR(sc.board().require("grid_map", "the grid stage", &map));
   map_ = map.get();
   truth_ = sc.board().get<TruthMap>(kBoardGroundTruth);
   std::error_code ec;

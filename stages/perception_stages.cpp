@@ -49,8 +49,8 @@ Status SegmentStage::configure(const Config& c) {
 }
 
 Status SegmentStage::start(engine::StartContext& sc) {
-  auto rig = sc.board().get<RigCalibration>(kBoardRig);
-  if (!rig) return Status(StatusCode::kFailedPrecondition, "no camera rig on the board (driver?)");
+  std::shared_ptr<const RigCalibration> rig;
+  ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
   if (config_.mode == "model") {
     cv::setNumThreads(config_.threads);
     vision::SegmentationModel::Config mc;
@@ -105,8 +105,8 @@ Status DisparityStage::configure(const Config& c) {
 }
 
 Status DisparityStage::start(engine::StartContext& sc) {
-  auto rig = sc.board().get<RigCalibration>(kBoardRig);
-  if (!rig) return Status(StatusCode::kFailedPrecondition, "no camera rig on the board (driver?)");
+  std::shared_ptr<const RigCalibration> rig;
+  ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
   if (config_.mode == "depth") {
     ALIGHT_RETURN_IF_ERROR(stereo_.configure_depth(*rig));
   } else {
@@ -164,11 +164,10 @@ Status CloudStage::configure(const Config& c) {
 }
 
 Status CloudStage::start(engine::StartContext& sc) {
-  auto rig = sc.board().get<RigCalibration>(kBoardRig);
-  auto rect = sc.board().get<kernels::RectifiedStereo>("rectified");
-  if (!rig || !rect)
-    return Status(StatusCode::kFailedPrecondition,
-                  "cloud needs the rig and a disparity stage upstream (board keys rig, rectified)");
+  std::shared_ptr<const RigCalibration> rig;
+  std::shared_ptr<const kernels::RectifiedStereo> rect;
+  ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
+  ALIGHT_RETURN_IF_ERROR(sc.board().require("rectified", "the disparity stage", &rect));
   kernels::StereoCloudConfig kc;
   kc.max_range_m = config_.max_range_m;
   kc.pixel_stride = config_.pixel_stride;

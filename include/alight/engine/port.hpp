@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <string_view>
 #include <typeindex>
 #include <vector>
 
@@ -103,9 +104,19 @@ class InputBase : public PortBase {
   bool needs_producer_thread_ = false;
 };
 
+// "T = X" out of a function signature: a readable type name for error messages.
+inline std::string type_from_signature(std::string_view f) {
+  const auto b = f.find("T = ");
+  if (b == std::string_view::npos) return std::string(f);
+  const auto e = f.find_first_of(";]", b);
+  return std::string(f.substr(b + 4, e - b - 4));
+}
+
+// A readable name of T ("alight::Frame"), computed once per type.
 template <class T>
 const char* type_name_of() {
-  return __PRETTY_FUNCTION__;
+  static const std::string name = type_from_signature(__PRETTY_FUNCTION__);
+  return name.c_str();
 }
 
 template <class T>

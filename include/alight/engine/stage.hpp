@@ -56,6 +56,16 @@ class Blackboard {
   void put(const std::string& key, std::shared_ptr<const T> value) {
     items_[key] = Item{std::type_index(typeid(T)), std::move(value)};
   }
+  // Like get(), but a missing entry is a clear error naming the key and its usual provider.
+  template <class T>
+  Status require(const std::string& key, const char* provider,
+                 std::shared_ptr<const T>* out) const {
+    *out = get<T>(key);
+    if (*out) return Status::ok();
+    return Status::make(StatusCode::kFailedPrecondition,
+                        "nothing on the start-time board under '%s' (put there by %s upstream)",
+                        key.c_str(), provider);
+  }
   // Null when the key is absent or holds another type.
   template <class T>
   std::shared_ptr<const T> get(const std::string& key) const {
