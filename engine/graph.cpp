@@ -403,13 +403,8 @@ Status Graph::build(GraphSpec spec, const StageRegistry& registry, std::unique_p
                  "edge: %s reads state its producer keeps in place; put '%s' on thread '%s'",
                  es.to_node + "." + es.to_port, es.to_node, from.thread);
   }
-  for (auto& n : g->nodes_)
-    for (auto* in : n->stage->inputs())
-      if (in->connected()) in->edge()->consumer_wake = g->threads_[n->thread_index].wake.get();
-  for (auto& n : g->nodes_)
-    for (auto* outp : n->stage->outputs())
-      for (Edge* e : outp->edges()) e->producer_wake = g->threads_[n->thread_index].wake.get();
-
+  // The Runtime chooses the final thread layout (it may put everything on one thread), so
+  // it, not the graph, wires each edge to the wake-ups of its two threads.
   *out = std::move(g);
   return Status::ok();
 }

@@ -6,29 +6,6 @@ namespace alight::stages {
 
 using engine::ParamTable;
 
-namespace {
-// Reserves every field a filter may carry over from its input (kernels copy the input's
-// layout), so that no pooled message grows on its first use.
-void reserve_cloud(Cloud& c) {
-  c.points.has_label = true;
-  c.points.reserve(kMaxCloudPoints);
-  c.points.has_label = false;
-}
-
-// Runs a cloud-to-cloud kernel into a fresh message that keeps the frame's pose.
-template <class Kernel>
-Status run_filter(Kernel& k, engine::Input<Cloud>& in, engine::Output<Cloud>& out,
-                  const char* name) {
-  auto m = out.acquire();
-  if (!m) return Status::make(StatusCode::kResourceExhausted, "%s: pool exhausted", name);
-  const Cloud& c = in.get();
-  ALIGHT_RETURN_IF_ERROR(k.run(c.points, m->points));
-  m->pose = c.pose;
-  out.publish(std::move(m));
-  return Status::ok();
-}
-}  // namespace
-
 // --- voxel -----------------------------------------------------------------------------
 
 void VoxelStage::declare(ParamTable<Config>& t) {
@@ -41,13 +18,6 @@ Status VoxelStage::configure(const Config& c) {
   k.leaf_size_m = Eigen::Vector3f::Constant(static_cast<float>(c.leaf_size_m));
   k.min_points_per_voxel = c.min_points_per_voxel;
   return kernel_.configure(k, kMaxCloudPoints);
-}
-Status VoxelStage::start(engine::StartContext&) {
-  out.set_slot_init(reserve_cloud);
-  return Status::ok();
-}
-Status VoxelStage::process(engine::Context&) {
-  return run_filter(kernel_, in, out, "voxel");
 }
 
 // --- outliers --------------------------------------------------------------------------
@@ -62,13 +32,6 @@ Status OutliersStage::configure(const Config& c) {
   k.stddev_mul = c.stddev_mul;
   return kernel_.configure(k, kMaxCloudPoints);
 }
-Status OutliersStage::start(engine::StartContext&) {
-  out.set_slot_init(reserve_cloud);
-  return Status::ok();
-}
-Status OutliersStage::process(engine::Context&) {
-  return run_filter(kernel_, in, out, "outliers");
-}
 
 // --- mls -------------------------------------------------------------------------------
 
@@ -82,15 +45,13 @@ Status MlsStage::configure(const Config& c) {
   k.polynomial_order = c.polynomial_order;
   return kernel_.configure(k, kMaxCloudPoints);
 }
-Status MlsStage::start(engine::StartContext&) {
-  out.set_slot_init(reserve_cloud);
-  return Status::ok();
-}
 Status MlsStage::process(engine::Context& ctx) {
-  if (!ctx.degraded()) return run_filter(kernel_, in, out, "mls");
+  if (!ctx.degraded()) return filter(ctx);
   // Degraded: smoothing is the most expendable step; pass the points through.
   auto m = out.acquire();
-  if (!m) return Status(StatusCode::kResourceExhausted, "mls: pool exhausted");
+  if (!m)
+    return Status::make(StatusCode::kResourceExhausted, "%s: pool exhausted",
+                        ctx.node_name().c_str());
   const Cloud& c = in.get();
   m->points.resize(c.points.size());
   std::copy(c.points.x.begin(), c.points.x.end(), m->points.x.begin());

@@ -129,8 +129,8 @@ struct ThreadGroup {
   std::string name;
   int core = -1;
   int priority = 0;
-  std::vector<int> nodes;  // in topological order
-  std::unique_ptr<Notifier> wake = std::make_unique<Notifier>();
+  std::vector<int> nodes;                                         // in topological order
+  std::unique_ptr<Notifier> wake = std::make_unique<Notifier>();  // used by the Runtime
 };
 
 class Graph {

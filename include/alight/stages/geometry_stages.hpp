@@ -15,11 +15,45 @@ namespace alight::stages {
 // Capacity of every cloud message and kernel buffer (points per frame).
 inline constexpr std::size_t kMaxCloudPoints = 1 << 18;
 
+// What the voxel, outliers and mls stages share: one Cloud in, one Cloud out through a
+// kernel with run(in, out), the frame's pose carried over, and pooled clouds reserved in
+// start() for kMaxCloudPoints with every field a kernel may copy from its input.
+template <class Kernel>
+class CloudFilterStage : public engine::Stage {
+ public:
+  Status start(engine::StartContext&) override {
+    out.set_slot_init([](Cloud& c) {
+      c.points.has_label = true;  // reserve the label field too; kernels set the flags
+      c.points.reserve(kMaxCloudPoints);
+      c.points.has_label = false;
+    });
+    return Status::ok();
+  }
+  Status process(engine::Context& ctx) override { return filter(ctx); }
+
+  engine::Input<Cloud> in{this, "in"};
+  engine::Output<Cloud> out{this, "out"};
+
+ protected:
+  Status filter(engine::Context& ctx) {
+    auto m = out.acquire();
+    if (!m)
+      return Status::make(StatusCode::kResourceExhausted, "%s: pool exhausted",
+                          ctx.node_name().c_str());
+    const Cloud& c = in.get();
+    ALIGHT_RETURN_IF_ERROR(kernel_.run(c.points, m->points));
+    m->pose = c.pose;
+    out.publish(std::move(m));
+    return Status::ok();
+  }
+  Kernel kernel_;
+};
+
 // voxel — centroid per occupied voxel.
 //   inputs: in (Cloud)  outputs: out (Cloud)
 //   params: leaf_size_m (0.1, the paper's), min_points_per_voxel (1)
 //   example: {name: voxel, stage: voxel, params: {leaf_size_m: 0.1}}
-class VoxelStage final : public engine::Stage {
+class VoxelStage final : public CloudFilterStage<kernels::VoxelGrid> {
  public:
   struct Config {
     double leaf_size_m = 0.1;
@@ -27,20 +61,13 @@ class VoxelStage final : public engine::Stage {
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
-  Status start(engine::StartContext&) override;
-  Status process(engine::Context& ctx) override;
-  engine::Input<Cloud> in{this, "in"};
-  engine::Output<Cloud> out{this, "out"};
-
- private:
-  kernels::VoxelGrid kernel_;
 };
 
 // outliers — statistical outlier removal: drops points whose mean distance to their
 // mean_k nearest neighbours exceeds the global mean + stddev_mul·σ.
 //   inputs: in (Cloud)  outputs: out (Cloud)
 //   params: mean_k (10), stddev_mul (1.0)
-class OutliersStage final : public engine::Stage {
+class OutliersStage final : public CloudFilterStage<kernels::StatisticalOutlierRemoval> {
  public:
   struct Config {
     int mean_k = 10;
@@ -48,20 +75,13 @@ class OutliersStage final : public engine::Stage {
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
-  Status start(engine::StartContext&) override;
-  Status process(engine::Context& ctx) override;
-  engine::Input<Cloud> in{this, "in"};
-  engine::Output<Cloud> out{this, "out"};
-
- private:
-  kernels::StatisticalOutlierRemoval kernel_;
 };
 
 // mls — moving least squares smoothing (PCL's SIMPLE projection).
 //   inputs: in (Cloud)  outputs: out (Cloud)
 //   params: search_radius_m (0.25: a few 0.1 m voxels), polynomial_order (2)
 //   degrade: passes points through unsmoothed when the node is told to degrade
-class MlsStage final : public engine::Stage {
+class MlsStage final : public CloudFilterStage<kernels::MovingLeastSquares> {
  public:
   struct Config {
     double search_radius_m = 0.25;
@@ -69,13 +89,7 @@ class MlsStage final : public engine::Stage {
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
-  Status start(engine::StartContext&) override;
   Status process(engine::Context& ctx) override;
-  engine::Input<Cloud> in{this, "in"};
-  engine::Output<Cloud> out{this, "out"};
-
- private:
-  kernels::MovingLeastSquares kernel_;
 };
 
 // planes — moves the points into the world frame (T_W_B · T_B_S) and extracts planes
