@@ -5,6 +5,11 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
+
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 #ifdef ALIGHT_HAVE_TBB
 #include <tbb/blocked_range.h>
@@ -90,8 +95,258 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
   index_tmp_.reserve(max_points);
   labels_scratch_.reserve(max_points);
   histogram_.resize(std::size_t{5} << 13);  // 64-bit keys: up to 5 digits of 13 bits
+  // Hash path: at most one voxel per point, table at most half full (address space only; the
+  // table in use is sized from the previous run's voxel count).
+  table_capacity_ = std::bit_ceil(std::max<std::size_t>(2 * max_points, 1024));
+  slots_.reserve(table_capacity_);
+  voxel_key_.reserve(max_points);
+  voxel_sum_.reserve(max_points);
+  voxel_color_.reserve(4 * max_points);
+  row_key_.reserve(max_points);
+  row_voxel_.reserve(max_points);
+  table_bits_ = 0;
   configured_ = true;
   return Status::ok();
+}
+
+namespace {
+
+constexpr std::uint64_t kFreeSlot = ~std::uint64_t{0};
+constexpr int kPackedBits = 21;  // per axis: voxel coordinates in [-2^20, 2^20)
+constexpr std::int32_t kPackedBias = 1 << (kPackedBits - 1);
+constexpr std::uint64_t kPackedMask = (std::uint64_t{1} << kPackedBits) - 1;
+constexpr std::size_t kChunk = 512;  // points whose keys are computed ahead (4 KiB)
+
+inline std::size_t slot_of(std::uint64_t key, int bits) {
+  return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits));
+}
+
+}  // namespace
+
+void VoxelGrid::grow_table() {
+  table_bits_ += 1;
+  const std::size_t slots = std::size_t{1} << table_bits_;
+  slots_.assign(slots, Slot{kFreeSlot, 0});
+  const std::size_t mask = slots - 1;
+  for (std::uint32_t v = 0; v < voxel_key_.size(); ++v) {
+    std::size_t s = slot_of(voxel_key_[v], table_bits_);
+    while (slots_[s].key != kFreeSlot) s = (s + 1) & mask;
+    slots_[s] = {voxel_key_[v], v};
+  }
+}
+
+std::uint32_t VoxelGrid::insert_voxel(std::uint64_t packed_key, bool color) {
+  const std::size_t mask = (std::size_t{1} << table_bits_) - 1;
+  std::size_t s = slot_of(packed_key, table_bits_);
+  for (;;) {
+    const Slot& slot = slots_[s];
+    if (slot.key == packed_key) return slot.voxel;
+    if (slot.key == kFreeSlot) break;
+    s = (s + 1) & mask;
+  }
+  const std::uint32_t v = static_cast<std::uint32_t>(voxel_key_.size());
+  slots_[s] = {packed_key, v};
+  // All within the capacities reserved in configure (at most one voxel per point).
+  voxel_key_.push_back(packed_key);
+  voxel_sum_.push_back({0.0, 0.0, 0.0, 0});
+  if (color) voxel_color_.resize(voxel_color_.size() + 4);
+  // Keep the load at most 1/2 (the slot table's capacity was reserved for that).
+  if (2 * voxel_key_.size() > (std::size_t{1} << table_bits_) &&
+      (std::size_t{1} << (table_bits_ + 1)) <= table_capacity_)
+    grow_table();
+  return v;
+}
+
+bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
+  const std::size_t n_in = in.size();
+  const float inv[3] = {1.0f / config_.leaf_size_m[0], 1.0f / config_.leaf_size_m[1],
+                        1.0f / config_.leaf_size_m[2]};
+  // Start from a table sized for the previous run's voxels (the same scene, next frame).
+  const std::size_t expected = std::max<std::size_t>(occupied_voxels_hint_, 256);
+  table_bits_ = std::bit_width(expected) + 1;  // load 1/4 to 1/2 for `expected` voxels
+  while ((std::size_t{1} << table_bits_) > table_capacity_) --table_bits_;
+  slots_.assign(std::size_t{1} << table_bits_, Slot{kFreeSlot, 0});
+  voxel_key_.clear();
+  voxel_sum_.clear();
+  voxel_color_.clear();
+  const bool color = in.has_color;
+  // Organised clouds: a point's voxel is often that of the point above it (previous row), so
+  // the previous row's voxels are remembered per column and tried before the hash table.
+  // An unorganised cloud is treated as one point per row: "above" is then the previous point.
+  const std::size_t width = in.is_organised() && std::size_t{in.width} * in.height == n_in &&
+                                    in.width <= row_key_.capacity()
+                                ? in.width
+                                : 1;
+  row_key_.assign(width, kFreeSlot);
+  row_voxel_.resize(width);
+  constexpr float kLimit = static_cast<float>(kPackedBias);
+  std::uint64_t keys[kChunk];
+  std::uint64_t last_key = kFreeSlot;
+  std::uint32_t last_voxel = 0;
+  std::size_t column = 0;
+  const float* xs = in.x.data();
+  const float* ys = in.y.data();
+  const float* zs = in.z.data();
+  const std::uint32_t* rgba = in.rgba.data();
+  for (std::size_t begin = 0; begin < n_in; begin += kChunk) {
+    const std::size_t m = std::min(kChunk, n_in - begin);
+    // Keys of the chunk, branch-free (vectorisable): non-finite points get kFreeSlot, and a
+    // finite point outside the packed range sends the whole cloud to the sort path.
+    int out_of_range = 0;
+    std::size_t t = 0;
+#ifdef __SSE2__
+    const __m128 inv_x = _mm_set1_ps(inv[0]), inv_y = _mm_set1_ps(inv[1]),
+                 inv_z = _mm_set1_ps(inv[2]);
+    const __m128 limit = _mm_set1_ps(kLimit), neg_limit = _mm_set1_ps(-kLimit);
+    const __m128 zero = _mm_setzero_ps();
+    const __m128i bias = _mm_set1_epi32(kPackedBias);
+    for (; t + 4 <= m; t += 4) {
+      const __m128 px = _mm_loadu_ps(xs + begin + t), py = _mm_loadu_ps(ys + begin + t),
+                   pz = _mm_loadu_ps(zs + begin + t);
+      const __m128 finite = _mm_and_ps(_mm_and_ps(_mm_cmpeq_ps(_mm_sub_ps(px, px), zero),
+                                                  _mm_cmpeq_ps(_mm_sub_ps(py, py), zero)),
+                                       _mm_cmpeq_ps(_mm_sub_ps(pz, pz), zero));
+      const __m128 f[3] = {_mm_mul_ps(px, inv_x), _mm_mul_ps(py, inv_y), _mm_mul_ps(pz, inv_z)};
+      __m128 in_range = finite;
+      for (int a = 0; a < 3; ++a)
+        in_range = _mm_and_ps(in_range,
+                              _mm_and_ps(_mm_cmpge_ps(f[a], neg_limit), _mm_cmplt_ps(f[a], limit)));
+      out_of_range |= _mm_movemask_ps(_mm_andnot_ps(in_range, finite));
+      __m128i lo_keys = _mm_setzero_si128(), hi_keys = _mm_setzero_si128();
+      for (int a = 0; a < 3; ++a) {
+        const __m128 v = _mm_and_ps(f[a], in_range);  // 0 where not used
+        const __m128i truncated = _mm_cvttps_epi32(v);
+        // floor: one less where truncation rounded up (the compare mask is -1 there).
+        const __m128i floored =
+            _mm_add_epi32(truncated, _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(truncated), v)));
+        const __m128i coord = _mm_add_epi32(floored, bias);
+        lo_keys = _mm_or_si128(
+            lo_keys,
+            _mm_slli_epi64(_mm_unpacklo_epi32(coord, _mm_setzero_si128()), a * kPackedBits));
+        hi_keys = _mm_or_si128(
+            hi_keys,
+            _mm_slli_epi64(_mm_unpackhi_epi32(coord, _mm_setzero_si128()), a * kPackedBits));
+      }
+      const __m128i not_finite = _mm_castps_si128(_mm_cmpeq_ps(finite, zero));
+      lo_keys = _mm_or_si128(lo_keys, _mm_unpacklo_epi32(not_finite, not_finite));
+      hi_keys = _mm_or_si128(hi_keys, _mm_unpackhi_epi32(not_finite, not_finite));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(keys + t), lo_keys);
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(keys + t + 2), hi_keys);
+    }
+#endif
+    for (; t < m; ++t) {
+      const float px = xs[begin + t], py = ys[begin + t], pz = zs[begin + t];
+      const bool finite = px - px == 0.0f && py - py == 0.0f && pz - pz == 0.0f;
+      const float f[3] = {px * inv[0], py * inv[1], pz * inv[2]};
+      bool in_range = true;
+      for (int a = 0; a < 3; ++a) in_range = in_range && f[a] >= -kLimit && f[a] < kLimit;
+      out_of_range |= (finite && !in_range) ? 1 : 0;
+      std::uint64_t key = 0;
+      for (int a = 0; a < 3; ++a) {
+        const float v = finite && in_range ? f[a] : 0.0f;
+        const std::int32_t truncated = static_cast<std::int32_t>(v);
+        const std::int32_t floored = truncated - (static_cast<float>(truncated) > v ? 1 : 0);
+        key |= static_cast<std::uint64_t>(static_cast<std::uint32_t>(floored + kPackedBias))
+               << (a * kPackedBits);
+      }
+      keys[t] = finite ? key : kFreeSlot;
+    }
+    if (out_of_range) return false;
+    // The voxel of each point: that of the previous point or of the point above (chosen
+    // branch-free: those branches would mispredict on every run change), else the table.
+    auto accumulate = [&](auto with_color) {
+      for (std::size_t t = 0; t < m; ++t) {
+        const std::uint64_t key = keys[t];
+        const std::size_t i = begin + t;
+        const std::uint64_t above_key = row_key_[column];
+        const std::uint32_t above_voxel = row_voxel_[column];
+        row_key_[column] = key;
+        if (key == kFreeSlot) {  // not finite (they come in runs: predictable)
+          column = column + 1 == width ? 0 : column + 1;
+          continue;
+        }
+        std::uint32_t voxel = key == last_key ? last_voxel : above_voxel;
+        if (key != last_key && key != above_key) voxel = insert_voxel(key, color);
+        last_key = key;
+        last_voxel = voxel;
+        row_voxel_[column] = voxel;
+        column = column + 1 == width ? 0 : column + 1;
+        VoxelSum& acc = voxel_sum_[voxel];
+        acc.x += xs[i];
+        acc.y += ys[i];
+        acc.z += zs[i];
+        acc.count += 1;
+        if constexpr (decltype(with_color)::value) {
+          const std::uint32_t c = rgba[i];
+          std::uint32_t* cs = voxel_color_.data() + 4 * std::size_t{voxel};
+          cs[0] += c & 0xffu;
+          cs[1] += (c >> 8) & 0xffu;
+          cs[2] += (c >> 16) & 0xffu;
+          cs[3] += c >> 24;
+        }
+      }
+    };
+    if (color)
+      accumulate(std::true_type{});
+    else
+      accumulate(std::false_type{});
+  }
+  const std::size_t voxels = voxel_key_.size();
+  occupied_voxels_ = voxels;
+  occupied_voxels_hint_ = voxels;
+  if (voxels == 0) return true;
+
+  // PCL's order is (z, y, x) lexicographic, which the packed key already is; re-key relative
+  // to the occupied voxels' box to sort fewer digits.
+  std::uint64_t lo[3] = {kPackedMask, kPackedMask, kPackedMask}, hi[3] = {0, 0, 0};
+  for (std::size_t v = 0; v < voxels; ++v) {
+    const std::uint64_t k = voxel_key_[v];
+    for (int a = 0; a < 3; ++a) {
+      const std::uint64_t c = (k >> (a * kPackedBits)) & kPackedMask;
+      lo[a] = std::min(lo[a], c);
+      hi[a] = std::max(hi[a], c);
+    }
+  }
+  const std::uint64_t nx = hi[0] - lo[0] + 1, nxy = nx * (hi[1] - lo[1] + 1);
+  const std::uint64_t max_key = nxy * (hi[2] - lo[2] + 1) - 1;  // < 2^63
+  const int key_bits = max_key == 0 ? 1 : 64 - std::countl_zero(max_key);
+  keys_.resize(voxels);
+  index_.resize(voxels);
+  keys_tmp_.resize(voxels);
+  index_tmp_.resize(voxels);
+  for (std::size_t v = 0; v < voxels; ++v) {
+    const std::uint64_t k = voxel_key_[v];
+    keys_[v] = ((k & kPackedMask) - lo[0]) + (((k >> kPackedBits) & kPackedMask) - lo[1]) * nx +
+               ((k >> (2 * kPackedBits)) - lo[2]) * nxy;
+    index_[v] = static_cast<std::uint32_t>(v);
+  }
+  radix_sort_pairs(keys_.data(), index_.data(), keys_tmp_.data(), index_tmp_.data(), voxels,
+                   key_bits, histogram_);
+
+  const std::uint32_t min_pts =
+      static_cast<std::uint32_t>(std::max(1, config_.min_points_per_voxel));
+  std::size_t kept = 0;
+  for (std::size_t v = 0; v < voxels; ++v) kept += voxel_sum_[v].count >= min_pts ? 1 : 0;
+  out.resize(kept);
+  std::size_t o = 0;
+  for (std::size_t r = 0; r < voxels; ++r) {
+    const std::uint32_t v = index_[r];
+    const VoxelSum& acc = voxel_sum_[v];
+    if (acc.count < min_pts) continue;
+    const double inv_count = 1.0 / static_cast<double>(acc.count);
+    out.x[o] = static_cast<float>(acc.x * inv_count);
+    out.y[o] = static_cast<float>(acc.y * inv_count);
+    out.z[o] = static_cast<float>(acc.z * inv_count);
+    if (out.has_color) {
+      const std::uint32_t* cs = voxel_color_.data() + 4 * std::size_t{v};
+      std::uint32_t packed = 0;
+      for (int ch = 0; ch < 4; ++ch)
+        packed |= static_cast<std::uint32_t>(static_cast<double>(cs[ch]) * inv_count) << (8 * ch);
+      out.rgba[o] = packed;
+    }
+    ++o;
+  }
+  return true;
 }
 
 Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
@@ -103,6 +358,17 @@ Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
   const std::size_t n_in = in.size();
   if (n_in > std::numeric_limits<std::uint32_t>::max())
     return Status(StatusCode::kOutOfRange, "voxel: more than 2^32-1 input points");
+  // The hash path reserves one voxel per point (only within the configured capacity) and sums
+  // colour channels in uint32 (exact below 2^24 points: 255 · 2^24 < 2^32).
+  if (!in.has_label && n_in <= voxel_key_.capacity() && n_in < (std::size_t{1} << 24) &&
+      run_hashed(in, out))
+    return Status::ok();
+  occupied_voxels_ = 0;
+  return run_sorted(in, out);
+}
+
+Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
+  const std::size_t n_in = in.size();
 
   // Bounding box of the finite points.
   float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),

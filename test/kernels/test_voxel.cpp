@@ -167,5 +167,39 @@ TEST(VoxelGrid, PclGoldenBunnyLeaf002Gives103Points) {
   EXPECT_EQ(out.size(), 103u);
 }
 
+// The hash path (no labels) and the sort path (labels) must give the same points, bit for bit,
+// on an organised cloud with NaN holes (rows above holes, holes above points, inf).
+TEST(VoxelGrid, HashPathEqualsSortPath) {
+  auto sphere = testing::noisy_sphere({0.2, -0.1, 1.5}, 0.4, 64 * 50, 0.01, 11);
+  PointCloud in = sphere;
+  in.width = 64;
+  in.height = 50;
+  for (std::size_t i = 0; i < in.size(); i += 7) in.x[i] = NAN;
+  for (std::size_t i = 0; i < 64 * 3; ++i) in.y[i] = NAN;  // first rows all invalid
+  in.z[100] = INFINITY;
+  in.has_color = true;
+  in.rgba.resize(in.size());
+  for (std::size_t i = 0; i < in.size(); ++i) in.rgba[i] = 0x01020304u * (i % 61);
+  PointCloud labelled = in;
+  labelled.has_label = true;
+  labelled.label.assign(in.size(), 1);
+  for (float leaf : {0.01f, 0.05f, 0.3f}) {
+    VoxelGrid vg;
+    ASSERT_TRUE(vg.configure({.leaf_size_m = {leaf, leaf, leaf}}, in.size()).is_ok());
+    PointCloud hashed, sorted;
+    ASSERT_TRUE(vg.run(in, hashed).is_ok());
+    const std::size_t voxels = vg.occupied_voxels();
+    ASSERT_TRUE(vg.run(labelled, sorted).is_ok());
+    EXPECT_EQ(vg.occupied_voxels(), voxels);
+    ASSERT_GT(hashed.size(), 0u);
+    ASSERT_EQ(hashed.size(), sorted.size()) << leaf;
+    EXPECT_EQ(hashed.x, sorted.x) << leaf;
+    EXPECT_EQ(hashed.y, sorted.y) << leaf;
+    EXPECT_EQ(hashed.z, sorted.z) << leaf;
+    EXPECT_EQ(hashed.rgba, sorted.rgba) << leaf;
+    for (std::size_t i = 0; i < hashed.size(); ++i) ASSERT_TRUE(hashed.is_finite(i)) << i;
+  }
+}
+
 }  // namespace
 }  // namespace alight::kernels

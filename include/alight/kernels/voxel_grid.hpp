@@ -8,8 +8,15 @@
 //            come out in PCL's order: voxel index i + j·nx + k·nx·ny over the bounding box,
 //            x fastest. The output is unorganised; normals are not carried.
 //   Method   voxel coordinates floor(p · (1/leaf)) in float exactly as PCL computes them, so
-//            boundary points land in the same voxel as in PCL; 64-bit voxel keys, LSD radix sort
-//            (stable: points of one voxel keep input order).
+//            boundary points land in the same voxel as in PCL. Fast path (no labels, < 2^24 points,
+//            every voxel coordinate within ±2^20): one pass over the input packs (z, y, x) voxel
+//            coordinates into a 63-bit key and accumulates each point into its voxel through an
+//            open-addressing hash table (linear probing, grown ×2 at half load; a point in the
+//            voxel of the previous point, or of the point above it in an organised cloud, skips
+//            the lookup), in input order; then only the occupied
+//            voxels are radix-sorted into PCL's order. Otherwise (labels, huge extents): 64-bit
+//            voxel keys over the bounding box, LSD radix sort of all points (stable). Both paths
+//            sum every voxel's points in input order, so their outputs are bit-identical.
 //   Params   VoxelGridConfig below.
 //   Deviation from PCL: PCL computes the voxel index in int32 and, when the grid holds more
 //            than INT32_MAX voxels, warns and returns its input unchanged. Here keys are 64-bit
@@ -17,10 +24,12 @@
 //            coordinates whose voxel index would not fit in int64, gets a kOutOfRange status and
 //            an empty output — never a silent pass-through. PCL's min_points_per_voxel default is
 //            0, which behaves like 1.
-//   Memory   configure(max_points) reserves keys, indices and scratch (~24 bytes/point); run()
-//            allocates only if the input exceeds max_points or `out` is below capacity.
-//   Threads  one object per thread. With use_parallel (oneTBB builds) the key pass runs in
-//            parallel; results are identical to the serial path.
+//   Memory   configure(max_points) reserves keys, indices, scratch and the hash table (~100
+//            bytes/point of address space); the fast path touches only ~70 bytes per occupied
+//            voxel plus the hash table (16 to 64 bytes per voxel), the sort path ~24 bytes/point.
+//            run() allocates only if the input exceeds max_points or `out` is below capacity.
+//   Threads  one object per thread. With use_parallel (oneTBB builds) the sort path's key pass
+//            runs in parallel (the hash path is serial and faster); results are identical.
 #pragma once
 
 #include <Eigen/Core>
@@ -47,9 +56,33 @@ class VoxelGrid {
   std::size_t occupied_voxels() const { return occupied_voxels_; }  // before min_points
 
  private:
+  // The hash path; returns false (output untouched) when a voxel coordinate is out of its
+  // packed range, so the caller falls back to the sort path.
+  bool run_hashed(const PointCloud& in, PointCloud& out);
+  Status run_sorted(const PointCloud& in, PointCloud& out);
+  std::uint32_t insert_voxel(std::uint64_t packed_key, bool color);
+  void grow_table();
+
+  struct VoxelSum {
+    double x, y, z;
+    std::uint32_t count;
+  };
   VoxelGridConfig config_;
   bool configured_ = false;
+  std::size_t table_capacity_ = 0;  // hash slots reserved (power of two)
+  int table_bits_ = 0;
+  struct Slot {
+    std::uint64_t key;  // packed voxel key, ~0 when free
+    std::uint32_t voxel;
+  };
+  std::vector<Slot> slots_;
+  std::vector<std::uint64_t> voxel_key_;  // packed key per voxel id (insertion order)
+  std::vector<VoxelSum> voxel_sum_;
+  std::vector<std::uint64_t> row_key_;      // organised input: previous row's voxel keys
+  std::vector<std::uint32_t> row_voxel_;    // and ids, per column
+  std::vector<std::uint32_t> voxel_color_;  // 4 channel sums per voxel (has_color)
   std::size_t occupied_voxels_ = 0;
+  std::size_t occupied_voxels_hint_ = 0;  // previous run's, sizes the hash table
   std::vector<std::uint64_t> keys_, keys_tmp_;
   std::vector<std::uint32_t> index_, index_tmp_;
   std::vector<std::uint32_t> labels_scratch_;
