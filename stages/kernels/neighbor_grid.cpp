@@ -145,6 +145,34 @@ void NeighborGrid::scan_row_knn(int x0, int x1, int y, int z, float qx, float qy
 }
 
 int NeighborGrid::gather_offsets_within(float qx, float qy, float qz, float radius_m, int cap,
+                                        float* dx_out, float* dy_out, float* dz_out) const {
+  if (sorted_index_.empty()) return 0;
+  const float r2 = radius_m * radius_m;
+  const int x0 = cell_coord(qx - radius_m, 0), x1 = cell_coord(qx + radius_m, 0);
+  const int y0 = cell_coord(qy - radius_m, 1), y1 = cell_coord(qy + radius_m, 1);
+  const int z0 = cell_coord(qz - radius_m, 2), z1 = cell_coord(qz + radius_m, 2);
+  int count = 0;
+  for (int z = z0; z <= z1; ++z) {
+    for (int y = y0; y <= y1; ++y) {
+      const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
+      const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
+      for (std::uint32_t i = b; i < e; ++i) {
+        // p - q, the same float differences as the squared distance below.
+        const float dx = pts_[i].x - qx, dy = pts_[i].y - qy, dz = pts_[i].z - qz;
+        const float d2 = dx * dx + dy * dy + dz * dz;
+        if (count < cap) {  // predictable; the distance test below is not, so it is arithmetic
+          dx_out[count] = dx;
+          dy_out[count] = dy;
+          dz_out[count] = dz;
+        }
+        count += d2 < r2 ? 1 : 0;
+      }
+    }
+  }
+  return count;
+}
+
+int NeighborGrid::gather_offsets_within(float qx, float qy, float qz, float radius_m, int cap,
                                         double* offsets) const {
   if (sorted_index_.empty()) return 0;
   const float r2 = radius_m * radius_m;

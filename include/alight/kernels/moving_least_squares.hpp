@@ -50,16 +50,31 @@ class MovingLeastSquares {
 
   struct Result {
     bool valid = false;  // false: too few neighbours, point dropped
+    bool exact = false;  // computed by the double-precision path
     float x = 0, y = 0, z = 0, nx = 0, ny = 0, nz = 0, curvature = 0;
   };
-  // Projects input point i (exposed for tests); `scratch` holds max_neighbors × 3 doubles.
-  Result project(const PointCloud& in, std::size_t i, double* scratch, bool& truncated) const;
+  // Points of the last run() that took the double-precision path (ill-conditioned).
+  std::size_t exact_fallbacks() const { return exact_fallbacks_; }
+
+  // Projects input point i (exposed for tests); `scratch` holds scratch_floats() floats,
+  // `exact_scratch` 3·max_neighbors doubles.
+  Result project(const PointCloud& in, std::size_t i, float* scratch, double* exact_scratch,
+                 bool& truncated) const;
+  // The double-precision path alone (PCL's arithmetic); `scratch` 3·max_neighbors doubles.
+  Result project_exact(const PointCloud& in, std::size_t i, double* scratch, bool& truncated) const;
+  std::size_t scratch_floats() const {
+    return 3 * (static_cast<std::size_t>(config_.max_neighbors) + 4);
+  }
 
  private:
   MovingLeastSquaresConfig config_;
   bool configured_ = false;
   NeighborGrid grid_;
-  std::vector<double> scratch_;
+  Result exact(const PointCloud& in, std::size_t i, double* scratch, bool& truncated) const;
+
+  std::vector<float> scratch_;
+  std::vector<double> exact_scratch_;
+  std::size_t exact_fallbacks_ = 0;
   std::vector<Result> results_;
   std::size_t truncated_ = 0;
 };

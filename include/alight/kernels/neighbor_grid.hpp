@@ -51,10 +51,13 @@ class NeighborGrid {
   template <typename Visit>
   void for_each_within(float qx, float qy, float qz, float radius_m, Visit&& visit) const;
 
-  // Writes p - q (double, x y z interleaved) for the first `cap` indexed points with
-  // d² < radius², in for_each_within's order, to `offsets` (3·cap doubles). Returns how many
-  // points are within the radius (more than cap means truncated). Branch-free in the distance
-  // test and reads only the cell-ordered copy, so it is much faster than for_each_within.
+  // Writes p - q (float, as three arrays of `cap` entries) for the first `cap` indexed points
+  // with d² < radius², in for_each_within's order. Returns how many points are within the
+  // radius (more than cap means truncated). Branch-free in the distance test and reads only the
+  // cell-ordered copy, so it is much faster than for_each_within.
+  int gather_offsets_within(float qx, float qy, float qz, float radius_m, int cap, float* dx,
+                            float* dy, float* dz) const;
+  // Same, p - q exact in double, x y z interleaved (3·cap doubles).
   int gather_offsets_within(float qx, float qy, float qz, float radius_m, int cap,
                             double* offsets) const;
 
