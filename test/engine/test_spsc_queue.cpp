@@ -137,6 +137,67 @@ TEST(SpscQueue, WrapsAroundManyTimesKeepingFifoOrder) {
   EXPECT_GT(next_in, 1000);
 }
 
+TEST(SpscQueue, ReleaseBatchIsOneCacheLineOfSlotsAtMostAQuarterOfTheRing) {
+  EXPECT_EQ(SpscQueue<int>(1024).release_batch(), kCacheLineBytes / sizeof(int));
+  EXPECT_EQ(SpscQueue<char>(4096).release_batch(), kCacheLineBytes);
+  EXPECT_EQ(SpscQueue<int>(16).release_batch(), 4u);
+  EXPECT_EQ(SpscQueue<int>(4).release_batch(), 1u);
+  EXPECT_EQ(SpscQueue<int>(1).release_batch(), 1u);
+  struct Wide {
+    char bytes[2 * kCacheLineBytes];
+  };
+  EXPECT_EQ(SpscQueue<Wide>(1024).release_batch(), 1u);
+}
+
+TEST(SpscQueue, FreedSlotsReachTheProducerWithinOneReleaseBatch) {
+  SpscQueue<int> queue(64);
+  const std::size_t batch = queue.release_batch();
+  ASSERT_GT(batch, 1u);
+  for (int i = 0; i < 64; ++i) ASSERT_TRUE(queue.try_push(i));
+  ASSERT_FALSE(queue.try_push(-1));
+  // The consumer knows of all 64 elements, so its pops are published batch by batch: after
+  // `batch` pops exactly `batch` slots are free again, no more (the ring holds the rest).
+  for (int round = 0; round < 3; ++round) {
+    for (std::size_t i = 0; i < batch; ++i) {
+      ASSERT_NE(queue.front(), nullptr);
+      queue.pop();
+    }
+    for (std::size_t i = 0; i < batch; ++i) ASSERT_TRUE(queue.try_push(100 + round)) << i;
+    EXPECT_FALSE(queue.try_push(-1));
+    EXPECT_EQ(queue.size_approx(), 64u);
+  }
+  // FIFO order survives the refills.
+  int expected = static_cast<int>(3 * batch);
+  while (queue.front() != nullptr && *queue.front() < 64) {
+    EXPECT_EQ(*queue.front(), expected++);
+    queue.pop();
+  }
+  EXPECT_EQ(expected, 64);
+}
+
+TEST(SpscQueue, ConsumerThatTookEverythingHoldsNoSpace) {
+  SpscQueue<int> queue(1024);
+  ASSERT_GT(queue.release_batch(), 3u);
+  // Fewer pops than a release batch, but they take every element the consumer knows of: a
+  // consumer about to wait must not keep slots from the producer.
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(queue.try_push(i));
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_NE(queue.front(), nullptr);
+    queue.pop();
+  }
+  EXPECT_TRUE(queue.empty());
+  EXPECT_EQ(queue.size_approx(), 0u);
+  for (int i = 0; i < 1024; ++i) ASSERT_TRUE(queue.try_push(i)) << i;
+  EXPECT_FALSE(queue.try_push(-1));
+
+  // Same when the consumer pops by a size it knows from elsewhere, without front().
+  SpscQueue<int> sized(1024);
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(sized.try_push(i));
+  for (int i = 0; i < 5; ++i) sized.pop();
+  EXPECT_TRUE(sized.empty());
+  for (int i = 0; i < 1024; ++i) ASSERT_TRUE(sized.try_push(i)) << i;
+}
+
 TEST(SpscQueue, CapacityOneWorks) {
   SpscQueue<std::string> queue(1);
   ASSERT_TRUE(queue.try_push("first"));
@@ -216,6 +277,43 @@ TEST(SpscQueue, TwoThreadStressKeepsOrderAndLifetimes) {
   EXPECT_EQ(received, kStressItems);
   EXPECT_EQ(out_of_order, 0u);
   EXPECT_EQ(Tracked::constructed.load(), static_cast<std::int64_t>(kStressItems + 10));
+  EXPECT_EQ(Tracked::live(), 0);
+  EXPECT_EQ(Tracked::bad_destructions.load(), 0);
+}
+
+// A ring larger than the release batch with a consumer that stops after fewer pops than a
+// batch, waits for the producer, and so on: the producer blocked on "full" must always get the
+// space (no lost wake-up of free slots), and every element arrives once, in order.
+TEST(SpscQueue, TwoThreadStressWithBatchedReleaseMakesProgress) {
+  Tracked::reset_counters();
+  constexpr std::uint64_t kItems = kStressItems / 10;
+  std::uint64_t received = 0;
+  std::uint64_t out_of_order = 0;
+  {
+    SpscQueue<Tracked> queue(256);
+    ASSERT_GT(queue.release_batch(), 2u);
+    std::thread producer([&queue] {
+      for (std::uint64_t i = 0; i < kItems; ++i) {
+        while (!queue.try_push(i)) std::this_thread::yield();
+      }
+    });
+    while (received < kItems) {
+      // Pop a short burst (1..release_batch-1), then yield so the producer can refill.
+      const std::uint64_t burst = 1 + received % (queue.release_batch() - 1);
+      for (std::uint64_t i = 0; i < burst && received < kItems; ++i) {
+        Tracked* item = queue.front();
+        if (item == nullptr) break;
+        if (item->value != received || item->tag != Tracked::kAliveTag) ++out_of_order;
+        queue.pop();
+        ++received;
+      }
+      std::this_thread::yield();
+    }
+    producer.join();
+    EXPECT_TRUE(queue.empty());
+  }
+  EXPECT_EQ(received, kItems);
+  EXPECT_EQ(out_of_order, 0u);
   EXPECT_EQ(Tracked::live(), 0);
   EXPECT_EQ(Tracked::bad_destructions.load(), 0);
 }
