@@ -3,13 +3,17 @@
 #include <algorithm>
 #include <limits>
 
+#include "simd4.hpp"
+
 namespace alight::kernels {
 
 void NeighborGrid::reserve(std::size_t max_points) {
   const std::size_t cap = std::max<std::size_t>(16 * max_points, std::size_t{1} << 18);
   cell_start_.reserve(cap + 1);
   point_cell_.reserve(max_points);
-  pts_.reserve(max_points);
+  px_.reserve(max_points + kPad);
+  py_.reserve(max_points + kPad);
+  pz_.reserve(max_points + kPad);
   sorted_index_.reserve(max_points);
 }
 
@@ -33,7 +37,10 @@ Status NeighborGrid::build(const PointCloud& cloud, float cell_size_m) {
     hi[2] = std::max<double>(hi[2], cloud.z[i]);
   }
   sorted_index_.resize(n);
-  pts_.resize(n);
+  // Padded so that four-lane loads at the last points stay inside the arrays.
+  px_.assign(n + kPad, 0.0f);
+  py_.assign(n + kPad, 0.0f);
+  pz_.assign(n + kPad, 0.0f);
   if (n == 0) {
     dims_[0] = dims_[1] = dims_[2] = 0;
     cell_start_.assign(1, 0);
@@ -78,7 +85,9 @@ Status NeighborGrid::build(const PointCloud& cloud, float cell_size_m) {
     const std::uint32_t c = point_cell_[i];
     if (c == std::numeric_limits<std::uint32_t>::max()) continue;
     const std::uint32_t pos = cell_start_[c]++;
-    pts_[pos] = {cloud.x[i], cloud.y[i], cloud.z[i]};
+    px_[pos] = cloud.x[i];
+    py_[pos] = cloud.y[i];
+    pz_[pos] = cloud.z[i];
     sorted_index_[pos] = static_cast<std::uint32_t>(i);
   }
   for (std::size_t c = cells; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
@@ -129,7 +138,7 @@ void NeighborGrid::scan_row_knn(int x0, int x1, int y, int z, float qx, float qy
   const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
   const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
   for (std::uint32_t i = b; i < e; ++i) {
-    const float dx = qx - pts_[i].x, dy = qy - pts_[i].y, dz = qz - pts_[i].z;
+    const float dx = qx - px_[i], dy = qy - py_[i], dz = qz - pz_[i];
     const float d = dx * dx + dy * dy + dz * dz;
     const std::uint32_t id = sorted_index_[i];
     if (found == k && !(d < d2[k - 1] || (d == d2[k - 1] && id < idx[k - 1]))) continue;
@@ -146,8 +155,10 @@ void NeighborGrid::scan_row_knn(int x0, int x1, int y, int z, float qx, float qy
 
 int NeighborGrid::gather_offsets_within(float qx, float qy, float qz, float radius_m, int cap,
                                         float* dx_out, float* dy_out, float* dz_out) const {
+  using namespace simd;
   if (sorted_index_.empty()) return 0;
   const float r2 = radius_m * radius_m;
+  const Float4 vqx = splat(qx), vqy = splat(qy), vqz = splat(qz), vr2 = splat(r2);
   const int x0 = cell_coord(qx - radius_m, 0), x1 = cell_coord(qx + radius_m, 0);
   const int y0 = cell_coord(qy - radius_m, 1), y1 = cell_coord(qy + radius_m, 1);
   const int z0 = cell_coord(qz - radius_m, 2), z1 = cell_coord(qz + radius_m, 2);
@@ -156,16 +167,20 @@ int NeighborGrid::gather_offsets_within(float qx, float qy, float qz, float radi
     for (int y = y0; y <= y1; ++y) {
       const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
       const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
-      for (std::uint32_t i = b; i < e; ++i) {
+      for (std::uint32_t i = b; i < e; i += 4) {
         // p - q, the same float differences as the squared distance below.
-        const float dx = pts_[i].x - qx, dy = pts_[i].y - qy, dz = pts_[i].z - qz;
-        const float d2 = dx * dx + dy * dy + dz * dz;
-        if (count < cap) {  // predictable; the distance test below is not, so it is arithmetic
-          dx_out[count] = dx;
-          dy_out[count] = dy;
-          dz_out[count] = dz;
+        const Float4 dx = load4(&px_[i]) - vqx, dy = load4(&py_[i]) - vqy,
+                     dz = load4(&pz_[i]) - vqz;
+        const Float4 d2 = dx * dx + dy * dy + dz * dz;
+        const Int4 keep =
+            (d2 < vr2) & lanes_below(static_cast<std::int32_t>(i), static_cast<std::int32_t>(e));
+        for (int l = 0; l < 4; ++l) {  // left-pack, branch-free: slot `cap` takes the overflow
+          const int slot = std::min(count, cap);
+          dx_out[slot] = dx[l];
+          dy_out[slot] = dy[l];
+          dz_out[slot] = dz[l];
+          count -= keep[l];  // -1 where kept
         }
-        count += d2 < r2 ? 1 : 0;
       }
     }
   }
@@ -185,7 +200,7 @@ int NeighborGrid::gather_offsets_within(float qx, float qy, float qz, float radi
       const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
       const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
       for (std::uint32_t i = b; i < e; ++i) {
-        const float px = pts_[i].x, py = pts_[i].y, pz = pts_[i].z;
+        const float px = px_[i], py = py_[i], pz = pz_[i];
         const float dx = qx - px, dy = qy - py, dz = qz - pz;
         const float d2 = dx * dx + dy * dy + dz * dz;
         if (count < cap) {  // predictable; the distance test below is not, so it is arithmetic
@@ -251,7 +266,7 @@ int NeighborGrid::nearest_k_sq_dist(float qx, float qy, float qz, int k, float* 
 }
 
 int NeighborGrid::nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist,
-                                    float* scratch, float& radius_hint) const {
+                                    float* scratch, float& radius_hint, KnnOrder order) const {
   if (sorted_index_.empty() || k <= 0) return 0;
   // Scan the cells of the box q ± radius and keep only candidates closer than `guard`, the
   // distance from q to the nearest face of the scanned block that is not a grid boundary:
@@ -259,8 +274,10 @@ int NeighborGrid::nearest_k_sq_dist(float qx, float qy, float qz, int k, float* 
   // them (exact), and selecting from ~k kept candidates instead of every scanned one avoids
   // the branchy partition that dominated. The hint (the previous query's k-th distance, queries
   // in cell order) makes one scan enough for most queries.
+  using namespace simd;
   float radius = radius_hint > 0.0f ? radius_hint : 0.5f * cell_;
   const float q[3] = {qx, qy, qz};
+  const Float4 vqx = splat(qx), vqy = splat(qy), vqz = splat(qz);
   int count = 0;
   for (;;) {
     int lo[3], hi[3];
@@ -279,29 +296,46 @@ int NeighborGrid::nearest_k_sq_dist(float qx, float qy, float qz, int k, float* 
     // than all of them) and keeps ~k candidates instead of the whole block's.
     const float shrunk = std::max(0.0f, std::min(guard * 0.999f - 1e-6f * cell_, radius));
     const float guard_sq = covers_all ? guard : shrunk * shrunk;
+    const simd::Float4 vguard = simd::splat(guard_sq);
     count = 0;
     for (int z = lo[2]; z <= hi[2]; ++z) {
       for (int y = lo[1]; y <= hi[1]; ++y) {
         const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
         const std::uint32_t b = cell_start_[row + lo[0]], e = cell_start_[row + hi[0] + 1];
-        for (std::uint32_t i = b; i < e; ++i) {
-          const float dx = qx - pts_[i].x, dy = qy - pts_[i].y, dz = qz - pts_[i].z;
-          const float d2 = dx * dx + dy * dy + dz * dz;
-          scratch[count] = d2;
-          count += d2 < guard_sq ? 1 : 0;  // branchless: most candidates are rejected
+        for (std::uint32_t i = b; i < e; i += 4) {
+          const Float4 dx = vqx - load4(&px_[i]), dy = vqy - load4(&py_[i]),
+                       dz = vqz - load4(&pz_[i]);
+          const Float4 d2 = dx * dx + dy * dy + dz * dz;
+          const Int4 keep = (d2 < vguard) &
+                            lanes_below(static_cast<std::int32_t>(i), static_cast<std::int32_t>(e));
+          for (int l = 0; l < 4; ++l) {  // branchless left-pack: most candidates are rejected
+            scratch[count] = d2[l];
+            count -= keep[l];  // -1 where kept
+          }
         }
       }
     }
     if (count >= k || covers_all) break;
     radius = std::max(radius * 1.5f, 0.5f * cell_);
   }
-  if (count > k) {
+  if (count > k + kMaxDropped) {
     std::nth_element(scratch, scratch + (k - 1), scratch + count);
     count = k;  // the rest can never enter the k nearest
   }
-  std::sort(scratch, scratch + count);
+  // With the hint, only a few more than k are kept: dropping the largest one at a time
+  // (branch-free scans) beats a selection's unpredictable partition.
+  while (count > k) {
+    int largest = 0;
+    for (int j = 1; j < count; ++j) largest = scratch[j] > scratch[largest] ? j : largest;
+    scratch[largest] = scratch[--count];
+  }
+  if (order == KnnOrder::kAscending) {
+    std::sort(scratch, scratch + count);
+  }
+  float kth = 0.0f;
+  for (int j = 0; j < count; ++j) kth = std::max(kth, scratch[j]);
   std::copy(scratch, scratch + count, out_sq_dist);
-  if (count > 0) radius_hint = std::sqrt(scratch[count - 1]) * 1.1f;
+  if (count > 0) radius_hint = std::sqrt(kth) * 1.1f;
   return count;
 }
 

@@ -20,7 +20,7 @@ Status StatisticalOutlierRemoval::configure(const StatisticalOutlierRemovalConfi
   config_ = config;
   grid_.reserve(max_points);
   distances_.reserve(max_points);
-  scratch_.reserve(max_points);
+  scratch_.reserve(max_points + 4);
   knn_sq_dist_.resize(static_cast<std::size_t>(config.mean_k) + 1);
   configured_ = true;
   return Status::ok();
@@ -46,12 +46,18 @@ Status StatisticalOutlierRemoval::run(const PointCloud& in, PointCloud& out) {
   distances_.assign(n, 0.0f);
   const std::vector<std::uint32_t>& order = grid_.cell_order();
 
-  scratch_.resize(n_valid);
+  scratch_.resize(n_valid + 4);  // the search left-packs four lanes at a time
   auto mean_distance = [&](std::size_t i, float* scratch, float* d2, float& radius_hint) {
-    const int found =
-        grid_.nearest_k_sq_dist(in.x[i], in.y[i], in.z[i], k1, d2, scratch, radius_hint);
+    const int found = grid_.nearest_k_sq_dist(in.x[i], in.y[i], in.z[i], k1, d2, scratch,
+                                              radius_hint, NeighborGrid::KnnOrder::kAny);
+    // PCL averages ranks 1..k (the nearest, normally the point itself, is skipped), summing
+    // in ascending order; here in the search's order: the double sums differ by ~1e-16
+    // relative, far below the float the mean is rounded to.
+    int nearest = 0;
+    for (int j = 1; j < found; ++j) nearest = d2[j] < d2[nearest] ? j : nearest;
     double sum = 0;
-    for (int j = 1; j < found; ++j) sum += std::sqrt(static_cast<double>(d2[j]));
+    for (int j = 0; j < found; ++j)
+      sum += j == nearest ? 0.0 : std::sqrt(static_cast<double>(d2[j]));
     return static_cast<float>(sum / config_.mean_k);
   };
 
@@ -63,7 +69,7 @@ Status StatisticalOutlierRemoval::run(const PointCloud& in, PointCloud& out) {
       std::vector<float> d2;
     };
     tbb::enumerable_thread_specific<Scratch> scratch([&] {
-      return Scratch{std::vector<float>(n_valid), std::vector<float>(k1)};
+      return Scratch{std::vector<float>(n_valid + 4), std::vector<float>(k1)};
     });
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, n, 2048), [&](const tbb::blocked_range<std::size_t>& r) {

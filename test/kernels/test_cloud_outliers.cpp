@@ -32,7 +32,7 @@ TEST(NeighborGrid, NearestKMatchesBruteForce) {
     std::sort(all.begin(), all.end());
     ASSERT_EQ(grid.nearest_k(cloud.x[q], cloud.y[q], cloud.z[q], 11, idx.data(), d2.data()), 11);
     for (int k = 0; k < 11; ++k) ASSERT_EQ(d2[k], all[k]) << "query " << q << " rank " << k;
-    std::vector<float> scratch(cloud.size()), fast(11);
+    std::vector<float> scratch(cloud.size() + 4), fast(11);
     ASSERT_EQ(
         grid.nearest_k_sq_dist(cloud.x[q], cloud.y[q], cloud.z[q], 11, fast.data(), scratch.data()),
         11);

@@ -2,8 +2,9 @@
 //
 // Datasheet
 //   Build    the finite points of a PointCloud are counting-sorted into a dense grid of cubic
-//            cells over their bounding box; positions are copied cell-contiguous (SoA floats)
-//            next to their original indices, so a search streams through memory.
+//            cells over their bounding box; positions are copied cell-contiguous (x, y, z float
+//            arrays, padded by 4) next to their original indices, so a search streams through
+//            memory and tests four candidates per step (simd4.hpp; same float arithmetic).
 //   Search   radius search visits every point with squared distance < r² (strict, as FLANN);
 //            kNN expands shells of cells until the k-th distance is proven (exact, not
 //            approximate); the distances-only kNN scans the box of a hinted radius (the previous
@@ -51,7 +52,7 @@ class NeighborGrid {
   template <typename Visit>
   void for_each_within(float qx, float qy, float qz, float radius_m, Visit&& visit) const;
 
-  // Writes p - q (float, as three arrays of `cap` entries) for the first `cap` indexed points
+  // Writes p - q (float, as three arrays of cap + 1 entries) for the first `cap` indexed points
   // with d² < radius², in for_each_within's order. Returns how many points are within the
   // radius (more than cap means truncated). Branch-free in the distance test and reads only the
   // cell-ordered copy, so it is much faster than for_each_within.
@@ -69,15 +70,17 @@ class NeighborGrid {
 
   // The k smallest squared distances from q to indexed points, ascending, without indices
   // (what outlier removal needs; faster: candidates are selected with nth_element). `scratch`
-  // must hold size() floats. Returns how many were found.
+  // must hold size() + 4 floats. Returns how many were found.
   int nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist,
                         float* scratch) const;
   // Same, seeded with `radius_hint` (metres, <= 0: none), the expected k-th distance: the
   // search scans the box q ± hint first and widens only when that cannot prove the answer.
   // On return the hint is set from this query's k-th distance, so a caller visiting queries in
   // cell_order() passes it on from one query to the next. Results do not depend on the hint.
+  // With KnnOrder::kAny the k distances come in no particular order (skips the sort).
+  enum class KnnOrder { kAscending, kAny };
   int nearest_k_sq_dist(float qx, float qy, float qz, int k, float* out_sq_dist, float* scratch,
-                        float& radius_hint) const;
+                        float& radius_hint, KnnOrder order = KnnOrder::kAscending) const;
 
  private:
   int cell_coord(float v, int axis) const {
@@ -94,10 +97,9 @@ class NeighborGrid {
   int dims_[3] = {0, 0, 0};
   std::vector<std::uint32_t> cell_start_;  // dims product + 1
   std::vector<std::uint32_t> point_cell_;  // scratch: cell of each input point (or ~0u)
-  struct Xyz {
-    float x, y, z;
-  };
-  std::vector<Xyz> pts_;  // positions in cell order (one cache line, not three)
+  static constexpr int kMaxDropped = 12;   // kNN: beyond k + this, select with nth_element
+  static constexpr std::size_t kPad = 4;   // zero points after the last (4-lane loads)
+  std::vector<float> px_, py_, pz_;        // positions in cell order (SoA for 4-lane scans)
   std::vector<std::uint32_t> sorted_index_;
 };
 
@@ -114,7 +116,7 @@ void NeighborGrid::for_each_within(float qx, float qy, float qz, float radius_m,
       const std::size_t row = (static_cast<std::size_t>(z) * dims_[1] + y) * dims_[0];
       const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
       for (std::uint32_t i = b; i < e; ++i) {
-        const float dx = qx - pts_[i].x, dy = qy - pts_[i].y, dz = qz - pts_[i].z;
+        const float dx = qx - px_[i], dy = qy - py_[i], dz = qz - pz_[i];
         const float d2 = dx * dx + dy * dy + dz * dz;
         if (d2 < r2) visit(sorted_index_[i], d2);
       }
