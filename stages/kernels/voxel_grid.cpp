@@ -111,7 +111,8 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
 
 namespace {
 
-constexpr std::uint64_t kFreeSlot = ~std::uint64_t{0};
+constexpr std::uint64_t kFreeSlot = ~std::uint64_t{0};   // key of no voxel (non-finite point)
+constexpr std::uint32_t kFreeVoxel = ~std::uint32_t{0};  // an empty hash slot
 constexpr int kPackedBits = 21;  // per axis: voxel coordinates in [-2^20, 2^20)
 constexpr std::int32_t kPackedBias = 1 << (kPackedBits - 1);
 constexpr std::uint64_t kPackedMask = (std::uint64_t{1} << kPackedBits) - 1;
@@ -126,12 +127,12 @@ inline std::size_t slot_of(std::uint64_t key, int bits) {
 void VoxelGrid::grow_table() {
   table_bits_ += 1;
   const std::size_t slots = std::size_t{1} << table_bits_;
-  slots_.assign(slots, Slot{kFreeSlot, 0});
+  slots_.assign(slots, kFreeVoxel);
   const std::size_t mask = slots - 1;
   for (std::uint32_t v = 0; v < voxel_key_.size(); ++v) {
     std::size_t s = slot_of(voxel_key_[v], table_bits_);
-    while (slots_[s].key != kFreeSlot) s = (s + 1) & mask;
-    slots_[s] = {voxel_key_[v], v};
+    while (slots_[s] != kFreeVoxel) s = (s + 1) & mask;
+    slots_[s] = v;
   }
 }
 
@@ -139,19 +140,19 @@ std::uint32_t VoxelGrid::insert_voxel(std::uint64_t packed_key, bool color) {
   const std::size_t mask = (std::size_t{1} << table_bits_) - 1;
   std::size_t s = slot_of(packed_key, table_bits_);
   for (;;) {
-    const Slot& slot = slots_[s];
-    if (slot.key == packed_key) return slot.voxel;
-    if (slot.key == kFreeSlot) break;
+    const std::uint32_t voxel = slots_[s];
+    if (voxel == kFreeVoxel) break;
+    if (voxel_key_[voxel] == packed_key) return voxel;
     s = (s + 1) & mask;
   }
   const std::uint32_t v = static_cast<std::uint32_t>(voxel_key_.size());
-  slots_[s] = {packed_key, v};
+  slots_[s] = v;
   // All within the capacities reserved in configure (at most one voxel per point).
   voxel_key_.push_back(packed_key);
   voxel_sum_.push_back({0.0, 0.0, 0.0, 0});
   if (color) voxel_color_.resize(voxel_color_.size() + 4);
-  // Keep the load at most 1/2 (the slot table's capacity was reserved for that).
-  if (2 * voxel_key_.size() > (std::size_t{1} << table_bits_) &&
+  // Keep the load at most 3/4 (the slot table's capacity was reserved for 1/2).
+  if (4 * voxel_key_.size() > 3 * (std::size_t{1} << table_bits_) &&
       (std::size_t{1} << (table_bits_ + 1)) <= table_capacity_)
     grow_table();
   return v;
@@ -163,9 +164,9 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
                         1.0f / config_.leaf_size_m[2]};
   // Start from a table sized for the previous run's voxels (the same scene, next frame).
   const std::size_t expected = std::max<std::size_t>(occupied_voxels_hint_, 256);
-  table_bits_ = std::bit_width(expected) + 1;  // load 1/4 to 1/2 for `expected` voxels
+  table_bits_ = std::bit_width(expected + expected / 2);  // load 1/3 to 2/3 for `expected`
   while ((std::size_t{1} << table_bits_) > table_capacity_) --table_bits_;
-  slots_.assign(std::size_t{1} << table_bits_, Slot{kFreeSlot, 0});
+  slots_.assign(std::size_t{1} << table_bits_, kFreeVoxel);
   voxel_key_.clear();
   voxel_sum_.clear();
   voxel_color_.clear();

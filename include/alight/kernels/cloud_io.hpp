@@ -17,6 +17,9 @@
 //   write_ply    binary little-endian PLY (x y z float, red green blue uchar, nx ny nz float)
 //                for MeshLab, CloudCompare and Blender; NaN points are skipped.
 //   Memory       these allocate (files are not hot-path); reading reuses `out`'s capacity.
+//                read_pcd holds the file bytes (one read of the file's size) and the cloud;
+//                binary_compressed is LZF-decoded straight into the cloud's arrays through a
+//                64 KiB ring buffer, never as a whole decompressed copy.
 //   Threads      reentrant.
 #pragma once
 

@@ -11,12 +11,12 @@
 //            boundary points land in the same voxel as in PCL. Fast path (no labels, < 2^24 points,
 //            every voxel coordinate within ±2^20): one pass over the input packs (z, y, x) voxel
 //            coordinates into a 63-bit key and accumulates each point into its voxel through an
-//            open-addressing hash table (linear probing, grown ×2 at half load; a point in the
-//            voxel of the previous point, or of the point above it in an organised cloud, skips
-//            the lookup), in input order; then only the occupied
-//            voxels are radix-sorted into PCL's order. Otherwise (labels, huge extents): 64-bit
-//            voxel keys over the bounding box, LSD radix sort of all points (stable). Both paths
-//            sum every voxel's points in input order, so their outputs are bit-identical.
+//            open-addressing hash table (slots hold voxel ids, linear probing, grown ×2 at 3/4
+//            load; a point in the voxel of the previous point, or of the point above it in an
+//            organised cloud, skips the lookup), in input order; then only the occupied voxels are
+//            radix-sorted into PCL's order. Otherwise (labels, huge extents): 64-bit voxel keys
+//            over the bounding box, LSD radix sort of all points (stable). Both paths sum every
+//            voxel's points in input order, so their outputs are bit-identical.
 //   Params   VoxelGridConfig below.
 //   Deviation from PCL: PCL computes the voxel index in int32 and, when the grid holds more
 //            than INT32_MAX voxels, warns and returns its input unchanged. Here keys are 64-bit
@@ -25,9 +25,10 @@
 //            an empty output — never a silent pass-through. PCL's min_points_per_voxel default is
 //            0, which behaves like 1.
 //   Memory   configure(max_points) reserves keys, indices, scratch and the hash table (~100
-//            bytes/point of address space); the fast path touches only ~70 bytes per occupied
-//            voxel plus the hash table (16 to 64 bytes per voxel), the sort path ~24 bytes/point.
-//            run() allocates only if the input exceeds max_points or `out` is below capacity.
+//            bytes/point of address space); the fast path touches only ~90 bytes per occupied
+//            voxel, hash table (6 to 12 bytes per voxel) and sort buffers included, the sort path
+//            ~24 bytes/point. run() allocates only if the input exceeds max_points or `out` is
+//            below capacity.
 //   Threads  one object per thread. With use_parallel (oneTBB builds) the sort path's key pass
 //            runs in parallel (the hash path is serial and faster); results are identical.
 #pragma once
@@ -71,11 +72,7 @@ class VoxelGrid {
   bool configured_ = false;
   std::size_t table_capacity_ = 0;  // hash slots reserved (power of two)
   int table_bits_ = 0;
-  struct Slot {
-    std::uint64_t key;  // packed voxel key, ~0 when free
-    std::uint32_t voxel;
-  };
-  std::vector<Slot> slots_;
+  std::vector<std::uint32_t> slots_;      // hash slots: voxel id (its key in voxel_key_), ~0 free
   std::vector<std::uint64_t> voxel_key_;  // packed key per voxel id (insertion order)
   std::vector<VoxelSum> voxel_sum_;
   std::vector<std::uint64_t> row_key_;      // organised input: previous row's voxel keys

@@ -1,4 +1,5 @@
 #include <liblzf/lzf.h>
+#include <sys/stat.h>
 
 #include <charconv>
 #include <cmath>
@@ -173,6 +174,89 @@ void store(PointCloud& out, std::size_t i, const Field& f, const unsigned char* 
       break;
   }
 }
+
+// Decodes an LZF stream (liblzf's format: a control byte below 32 starts a run of c + 1
+// literal bytes; otherwise c >> 5 (7: plus the next byte) + 2 bytes are copied from
+// ((c & 31) << 8 | next byte) + 1 bytes back) of the field-major binary_compressed payload
+// straight into `out`'s arrays, through a 64 KiB ring buffer: the whole decompressed payload is
+// never held (LZF looks back at most 8 KiB). Returns the number of bytes decoded, or less than
+// `usize` on a corrupt stream.
+class FieldMajorLzfSink {
+ public:
+  FieldMajorLzfSink(const std::vector<Field>& fields, std::size_t n, PointCloud& out)
+      : fields_(fields), n_(n), out_(out), ring_(kRing) {}
+
+  std::size_t decode(const unsigned char* ip, const unsigned char* in_end, std::size_t usize) {
+    std::size_t op = 0;
+    while (ip < in_end) {
+      const unsigned c = *ip++;
+      if (c < 32) {
+        const std::size_t len = c + 1;
+        if (static_cast<std::size_t>(in_end - ip) < len || usize - op < len) return op;
+        for (std::size_t k = 0; k < len; ++k) ring_[(op + k) & kMask] = ip[k];
+        ip += len;
+        op += len;
+      } else {
+        std::size_t len = c >> 5;
+        if (len == 7) {
+          if (ip >= in_end) return op;
+          len += *ip++;
+        }
+        if (ip >= in_end) return op;
+        const std::size_t back = ((static_cast<std::size_t>(c & 0x1f) << 8) | *ip++) + 1;
+        len += 2;
+        if (back > op || usize - op < len) return op;
+        for (std::size_t k = 0; k < len; ++k, ++op) ring_[op & kMask] = ring_[(op - back) & kMask];
+      }
+      if (op - flushed_ >= kFlushAt) flush(op);
+    }
+    flush(op);
+    return op;
+  }
+
+ private:
+  static constexpr std::size_t kRing = std::size_t{1} << 16, kMask = kRing - 1;
+  static constexpr std::size_t kFlushAt = kRing / 2;  // ≥ 8 KiB window + a token stay intact
+
+  // Stores every element whose bytes are all below `upto` (absolute payload offset).
+  void flush(std::size_t upto) {
+    unsigned char element[64];
+    while (field_ < fields_.size()) {
+      const Field& f = fields_[field_];
+      const std::size_t stride = static_cast<std::size_t>(f.size) * f.count;
+      const std::size_t column = f.offset * n_;  // field-major
+      if (f.role == Role::kSkip || stride > sizeof element) {
+        if (upto >= column + stride * n_) {
+          next_ = n_;
+        } else {
+          next_ = upto > column ? (upto - column) / stride : 0;
+        }
+      } else {
+        while (next_ < n_ && column + (next_ + 1) * stride <= upto) {
+          const std::size_t pos = column + next_ * stride;
+          const unsigned char* raw = &ring_[pos & kMask];
+          if ((pos & kMask) + stride > kRing) {  // wraps around the ring
+            for (std::size_t k = 0; k < stride; ++k) element[k] = ring_[(pos + k) & kMask];
+            raw = element;
+          }
+          store(out_, next_, f, raw);
+          ++next_;
+        }
+      }
+      flushed_ = column + next_ * stride;
+      if (next_ < n_) return;
+      ++field_;
+      next_ = 0;
+    }
+    flushed_ = upto;
+  }
+
+  const std::vector<Field>& fields_;
+  std::size_t n_;
+  PointCloud& out_;
+  std::vector<unsigned char> ring_;
+  std::size_t field_ = 0, next_ = 0, flushed_ = 0;
+};
 
 }  // namespace
 
@@ -368,21 +452,15 @@ Status parse_pcd(std::string_view bytes, PointCloud& out, const char* name) {
       return Status::make(StatusCode::kDataLoss,
                           "%s: binary_compressed: %u compressed bytes cannot hold %u bytes", name,
                           csize, usize);
-    std::vector<unsigned char> raw(usize);
+    out.resize(n);
     if (usize > 0) {
-      const unsigned int got =
-          lzf_decompress(payload.data() + 8, csize, raw.data(), static_cast<unsigned int>(usize));
+      FieldMajorLzfSink sink(fields, n, out);
+      const auto* in = reinterpret_cast<const unsigned char*>(payload.data()) + 8;
+      const std::size_t got = sink.decode(in, in + csize, usize);
       if (got != usize)
         return Status::make(StatusCode::kDataLoss,
-                            "%s: binary_compressed: corrupt LZF data (%u of %u bytes decoded)",
+                            "%s: binary_compressed: corrupt LZF data (%zu of %u bytes decoded)",
                             name, got, usize);
-    }
-    out.resize(n);
-    for (const Field& f : fields) {
-      if (f.role == Role::kSkip) continue;
-      const unsigned char* col = raw.data() + f.offset * n;  // field-major
-      const std::size_t stride = static_cast<std::size_t>(f.size) * f.count;
-      for (std::size_t i = 0; i < n; ++i) store(out, i, f, col + i * stride);
     }
     return finish();
   }
@@ -432,10 +510,18 @@ Status parse_pcd(std::string_view bytes, PointCloud& out, const char* name) {
 }
 
 Status read_pcd(const std::string& path, PointCloud& out) {
-  std::ifstream f(path, std::ios::binary);
+  // One read of exactly the file's size (a stream iterator would grow the string by doubling).
+  struct stat info {};
+  if (::stat(path.c_str(), &info) != 0)
+    return Status::make(StatusCode::kNotFound, "%s: cannot open", path.c_str());
+  if (!S_ISREG(info.st_mode))
+    return Status::make(StatusCode::kDataLoss, "%s: read error (not a regular file)", path.c_str());
+  std::FILE* f = std::fopen(path.c_str(), "rb");
   if (!f) return Status::make(StatusCode::kNotFound, "%s: cannot open", path.c_str());
-  std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  if (f.bad()) return Status::make(StatusCode::kDataLoss, "%s: read error", path.c_str());
+  std::string bytes(static_cast<std::size_t>(info.st_size), '\0');
+  const bool ok = std::fread(bytes.data(), 1, bytes.size(), f) == bytes.size();
+  std::fclose(f);
+  if (!ok) return Status::make(StatusCode::kDataLoss, "%s: read error", path.c_str());
   return parse_pcd(bytes, out, path.c_str());
 }
 
