@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -83,6 +84,77 @@ inline Float4 exp_nonpositive(Float4 x) {
   return p * two_k;
 }
 
+// The smallest eigenvalue of the symmetric 3×3 `c` and its unit eigenvector, with the middle
+// eigenvalue (for the caller's conditioning test). Newton on the characteristic cubic from 0:
+// below its smallest root the cubic is increasing and concave (C is positive semidefinite),
+// so the iterates rise monotonically to λ₀; the eigenvector is the largest cross product of
+// two rows of C − λ₀I. No trigonometry (Eigen's closed form spends most of its time in
+// atan2/sincos). Returns false where it cannot be trusted (the caller takes the exact path).
+bool smallest_eigenpair(const Eigen::Matrix3d& c, double& lambda0, double& lambda1,
+                        Eigen::Vector3d& vector) {
+  const double a = c(0, 0), b = c(0, 1), d = c(0, 2), e = c(1, 1), f = c(1, 2), g = c(2, 2);
+  const double c2 = a + e + g;
+  const double c1 = (a * e - b * b) + (a * g - d * d) + (e * g - f * f);
+  const double c0 = a * (e * g - f * f) - b * (b * g - f * d) + d * (b * f - e * d);
+  if (!(c2 > 0.0)) return false;
+  double x = 0.0;
+  for (int iter = 0;; ++iter) {
+    const double value = ((x - c2) * x + c1) * x - c0;
+    const double slope = (3.0 * x - 2.0 * c2) * x + c1;
+    if (!(slope > 0.0) || iter == 60) return false;
+    const double step = value / slope;  // <= 0 left of the root, up to rounding
+    x -= step;
+    if (!(std::abs(step) > 1e-15 * c2)) break;
+  }
+  lambda0 = std::max(0.0, x);
+  const double sum = c2 - lambda0, product = c1 - lambda0 * sum;  // λ₁ + λ₂, λ₁·λ₂
+  lambda1 = 0.5 * (sum - std::sqrt(std::max(0.0, sum * sum - 4.0 * product)));
+  const Eigen::Vector3d r0(a - lambda0, b, d), r1(b, e - lambda0, f), r2(d, f, g - lambda0);
+  const Eigen::Vector3d x01 = r0.cross(r1), x02 = r0.cross(r2), x12 = r1.cross(r2);
+  const double n01 = x01.squaredNorm(), n02 = x02.squaredNorm(), n12 = x12.squaredNorm();
+  const Eigen::Vector3d& best = n01 >= n02 ? (n01 >= n12 ? x01 : x12) : (n02 >= n12 ? x02 : x12);
+  const double norm = std::sqrt(std::max({n01, n02, n12}));
+  if (!(norm > 0.0)) return false;
+  vector = best / norm;
+  return vector.allFinite();
+}
+
+// Cholesky solve of the 6×6 normal equations, unrolled for the fixed size; false when A is not
+// numerically positive definite or the factor's pivots spread more than `min_pivot_ratio_sq`.
+bool solve_spd6(const double (&a)[6][6], const double (&b)[6], double min_pivot_ratio_sq,
+                double (&x)[6]) {
+  double l[6][6] = {};
+  double pivot_min = 0, pivot_max = 0;
+  for (int j = 0; j < 6; ++j) {
+    double diag = a[j][j];
+    for (int k = 0; k < j; ++k) diag -= l[j][k] * l[j][k];
+    if (!(diag > 0.0)) return false;
+    const double pivot = std::sqrt(diag);
+    pivot_min = j == 0 ? pivot : std::min(pivot_min, pivot);
+    pivot_max = std::max(pivot_max, pivot);
+    l[j][j] = pivot;
+    const double inv = 1.0 / pivot;
+    for (int i = j + 1; i < 6; ++i) {
+      double v = a[i][j];
+      for (int k = 0; k < j; ++k) v -= l[i][k] * l[j][k];
+      l[i][j] = v * inv;
+    }
+  }
+  const double ratio = pivot_min / pivot_max;
+  if (!(ratio * ratio > min_pivot_ratio_sq)) return false;
+  double y[6];
+  for (int i = 0; i < 6; ++i) {
+    double v = b[i];
+    for (int k = 0; k < i; ++k) v -= l[i][k] * y[k];
+    y[i] = v / l[i][i];
+  }
+  for (int i = 5; i >= 0; --i) {
+    double v = y[i];
+    for (int k = i + 1; k < 6; ++k) v -= l[k][i] * x[k];
+    x[i] = v / l[i][i];
+  }
+  return true;
+}
 }  // namespace
 
 // The double-precision reference: PCL's arithmetic, used where the float path is
@@ -233,20 +305,20 @@ MovingLeastSquares::Result MovingLeastSquares::project(const PointCloud& in, std
   cov(1, 0) = cov(0, 1);
   cov(2, 0) = cov(0, 2);
   cov(2, 1) = cov(1, 2);
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-  eig.computeDirect(cov);
-  const Eigen::Vector3d normal = eig.eigenvectors().col(0);
-  const Eigen::Vector3d q = Eigen::Vector3d(qx, qy, qz);
+  double lambda0 = 0, lambda1 = 0;
+  Eigen::Vector3d normal;
   const double trace = cov.trace();
   // Float sums perturb the covariance by ~1e-6 of its trace; where the two smallest
   // eigenvalues nearly tie, that turns the normal, so such points take the double path.
-  if (!normal.allFinite() || eig.eigenvalues()(1) - eig.eigenvalues()(0) < kMinEigenGap * trace)
+  if (!smallest_eigenpair(cov, lambda0, lambda1, normal) ||
+      lambda1 - lambda0 < kMinEigenGap * trace)
     return exact(in, i, exact_scratch, truncated);
+  const Eigen::Vector3d q = Eigen::Vector3d(qx, qy, qz);
   // Plane through the centroid; m = q projected on it (relative coordinates: q = 0).
   const double distance = -normal.dot(centroid);
   const Eigen::Vector3d mean_rel = -distance * normal;
   double curvature = trace;
-  if (curvature != 0) curvature = std::abs(eig.eigenvalues()(0) / curvature);
+  if (curvature != 0) curvature = std::abs(lambda0 / curvature);
 
   Eigen::Vector3d point_rel = mean_rel;
   Eigen::Vector3d out_normal = normal;
@@ -315,19 +387,13 @@ MovingLeastSquares::Result MovingLeastSquares::project(const PointCloud& in, std
                                 {sum4(m30), sum4(m31), 0, 0, 0},
                                 {sum4(m40), 0, 0, 0, 0}};
       const int pa[6] = {0, 0, 0, 1, 1, 2}, pb[6] = {0, 1, 2, 0, 1, 0};
-      Eigen::Matrix<double, 6, 6> A;
+      double A[6][6], rhs[6] = {sum4(f00), sum4(f01), sum4(f02), sum4(f10), sum4(f11), sum4(f20)};
       for (int row = 0; row < 6; ++row)
-        for (int col = 0; col < 6; ++col) A(row, col) = mom[pa[row] + pa[col]][pb[row] + pb[col]];
-      Eigen::Matrix<double, 6, 1> b;
-      b << sum4(f00), sum4(f01), sum4(f02), sum4(f10), sum4(f11), sum4(f20);
-      Eigen::LLT<Eigen::Matrix<double, 6, 6>, Eigen::Lower> llt(A);
+        for (int col = 0; col < 6; ++col) A[row][col] = mom[pa[row] + pa[col]][pb[row] + pb[col]];
       // Moments carry float rounding (~1e-6 relative); an ill-conditioned system (estimated
       // from the Cholesky factor's diagonal) would amplify it, so it is solved in double.
-      const auto diag = llt.matrixLLT().diagonal();
-      const double pivot_ratio = diag.minCoeff() / diag.maxCoeff();
-      if (llt.info() != Eigen::Success || !(pivot_ratio * pivot_ratio > kMinPivotRatioSq))
-        return exact(in, i, exact_scratch, truncated);
-      const Eigen::Matrix<double, 6, 1> c = llt.solve(b);
+      double c[6];
+      if (!solve_spd6(A, rhs, kMinPivotRatioSq, c)) return exact(in, i, exact_scratch, truncated);
       if (std::isfinite(c[0])) {
         // f/r = Σ c_j (u/r)^a (v/r)^b: height c₀·r, slopes c_v = c₁, c_u = c₃ (dimensionless).
         point_rel = mean_rel + (c[0] * r) * normal;
