@@ -1,6 +1,7 @@
 // Graph loading and validation. Every error names file:line and the offending key.
 #include "alight/engine/graph.hpp"
 
+#include <algorithm>
 #include <fstream>
 #include <map>
 #include <set>
@@ -146,9 +147,10 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
     return err(loc_of(file, nodes ? nodes : root), "nodes: expected a non-empty list");
   for (const auto& n : nodes) {
     if (!n.IsMap()) return err(loc_of(file, n), "nodes: each node must be a map");
-    ALIGHT_RETURN_IF_ERROR(check_keys(file, n, "a node",
-                                      {"name", "stage", "params", "thread", "core", "priority",
-                                       "deadline_ms", "on_miss", "rate_hz"}));
+    ALIGHT_RETURN_IF_ERROR(
+        check_keys(file, n, "a node",
+                   {"name", "stage", "params", "thread", "core", "priority", "idle_spin_us",
+                    "idle_spin_mode", "deadline_ms", "on_miss", "rate_hz"}));
     NodeSpec ns;
     ns.loc = loc_of(file, n);
     if (!n["name"] || !n["name"].IsScalar()) return err(ns.loc, "node: missing key 'name'");
@@ -161,16 +163,29 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
     if (n["thread"]) ns.thread = n["thread"].as<std::string>();
     ALIGHT_RETURN_IF_ERROR(read_scalar(file, n, "core", &ns.core, what.c_str()));
     ALIGHT_RETURN_IF_ERROR(read_scalar(file, n, "priority", &ns.priority, what.c_str()));
+    ALIGHT_RETURN_IF_ERROR(read_scalar(file, n, "idle_spin_us", &ns.idle_spin_us, what.c_str()));
     ALIGHT_RETURN_IF_ERROR(read_scalar(file, n, "deadline_ms", &ns.deadline_ms, what.c_str()));
     ALIGHT_RETURN_IF_ERROR(read_scalar(file, n, "rate_hz", &ns.rate_hz, what.c_str()));
     if (ns.core < -1)
       return err(loc_of(file, n["core"]), "%s: core must be -1 or a CPU index", what);
     if (ns.priority < 0 || ns.priority > 99)
       return err(loc_of(file, n["priority"]), "%s: priority must be in [0, 99]", what);
+    if (ns.idle_spin_us < 0 || ns.idle_spin_us > 1e6)
+      return err(loc_of(file, n["idle_spin_us"]), "%s: idle_spin_us must be in [0, 1000000]", what);
     if (ns.deadline_ms < 0)
       return err(loc_of(file, n["deadline_ms"]), "%s: deadline_ms must be >= 0", what);
     if (ns.rate_hz < 0 || ns.rate_hz > 100000)
       return err(loc_of(file, n["rate_hz"]), "%s: rate_hz must be in [0, 100000]", what);
+    if (const auto m = n["idle_spin_mode"]) {
+      const std::string v = m.IsScalar() ? m.Scalar() : std::string();
+      if (v == "immediate")
+        ns.idle_spin_predicted = false;
+      else if (v == "predicted")
+        ns.idle_spin_predicted = true;
+      else
+        return err(loc_of(file, m), "%s: idle_spin_mode '%s' is not immediate or predicted", what,
+                   v);
+    }
     if (const auto m = n["on_miss"]) {
       const std::string v = m.as<std::string>();
       if (v == "continue")
@@ -279,6 +294,8 @@ Status Graph::build(GraphSpec spec, const StageRegistry& registry, std::unique_p
     node->thread = ns.thread.empty() ? ns.name : ns.thread;
     node->core = ns.core;
     node->priority = ns.priority;
+    node->idle_spin_us = ns.idle_spin_us;
+    node->idle_spin_predicted = ns.idle_spin_predicted;
     node->deadline_ns = static_cast<TimeNs>(ns.deadline_ms * 1e6);
     node->on_miss = ns.on_miss;
     node->rate_hz = ns.rate_hz;
@@ -391,6 +408,10 @@ Status Graph::build(GraphSpec spec, const StageRegistry& registry, std::unique_p
       return err(SourceLoc{file, 0}, "thread '%s': nodes ask for different priorities (node '%s')",
                  tg.name, n.name);
     if (n.priority > 0) tg.priority = n.priority;
+    // Spinning is a property of the thread: the group spins as long as its most
+    // latency-sensitive node asks.
+    tg.idle_spin_us = std::max(tg.idle_spin_us, n.idle_spin_us);
+    tg.idle_spin_predicted = tg.idle_spin_predicted || n.idle_spin_predicted;
     n.thread_index = it->second;
     tg.nodes.push_back(i);
   }

@@ -51,6 +51,10 @@ Status Runtime::run(const RunOptions& options, const std::atomic<bool>* external
     ThreadGroup one;
     one.name = "all";
     one.nodes = graph_.topo_order();
+    for (const auto& g : graph_.threads()) {
+      one.idle_spin_us = std::max(one.idle_spin_us, g.idle_spin_us);
+      one.idle_spin_predicted = one.idle_spin_predicted || g.idle_spin_predicted;
+    }
     auto ts = std::make_unique<ThreadState>();
     ts->group = std::move(one);
     thread_states_.push_back(std::move(ts));
@@ -60,6 +64,8 @@ Status Runtime::run(const RunOptions& options, const std::atomic<bool>* external
       ts->group.name = g.name;
       ts->group.core = g.core;
       ts->group.priority = g.priority;
+      ts->group.idle_spin_us = g.idle_spin_us;
+      ts->group.idle_spin_predicted = g.idle_spin_predicted;
       ts->group.nodes = g.nodes;
       thread_states_.push_back(std::move(ts));
     }
@@ -173,7 +179,12 @@ void Runtime::thread_main(int gi) {
   }
   if (trace_) trace_->attach_this_thread(g.name);
   ts.ctx.clock_ = clock_.get();
-  const auto spin_ns = static_cast<TimeNs>(options_.idle_spin_us * 1e3);
+  // The graph's per-thread knob, or the run-wide option when that asks for more.
+  const auto spin_ns = static_cast<TimeNs>(std::max(g.idle_spin_us, options_.idle_spin_us) * 1e3);
+  const bool predict = g.idle_spin_predicted && spin_ns > 0;
+  ArrivalPredictor arrivals;
+  bool was_idle = false;
+  bool seen_spinning = false;  // the last wait() ended in its spin
 
   for (;;) {
     const std::uint32_t epoch = g.wake->epoch();
@@ -187,7 +198,26 @@ void Runtime::thread_main(int gi) {
       progress |= step(n, ts, &next_wake);
     }
     if (all_done) break;
-    if (!progress) g.wake->wait(epoch, next_wake, spin_ns);
+    if (progress) {
+      if (predict && was_idle) arrivals.on_arrival(monotonic_now_ns(), seen_spinning);
+      was_idle = false;
+      continue;
+    }
+    was_idle = true;
+    if (!predict) {
+      g.wake->wait(epoch, next_wake, spin_ns);
+      continue;
+    }
+    // Sleep through the gap (a source's own tick may end it sooner), spin around the
+    // expected arrival.
+    const ArrivalPredictor::Plan plan = arrivals.plan(monotonic_now_ns(), spin_ns);
+    TimeNs deadline = next_wake;
+    if (plan.sleep_until > 0 && (deadline == 0 || plan.sleep_until < deadline))
+      deadline = plan.sleep_until;
+    if (plan.sleep_until > 0)
+      seen_spinning = g.wake->wait(epoch, deadline, 0);
+    else
+      seen_spinning = g.wake->wait(epoch, next_wake, plan.spin_ns);
   }
   Trace::detach_this_thread();
   threads_running_.fetch_sub(1, std::memory_order_acq_rel);

@@ -1,5 +1,5 @@
-// One hop through the engine (source -> stage -> sink, each on its own pinned thread) and
-// the cost of one trace event.
+// One hop through the engine (source -> stage -> sink, in several thread layouts) and the
+// cost of one trace event.
 //
 //   build/bench/engine/bench_engine_hop --benchmark_repetitions=5 \
 //       --benchmark_report_aggregates_only=true
@@ -13,25 +13,62 @@
 namespace alight::engine {
 namespace {
 
-// Latency of a frame from the source's emission to the end of the sink's call, with the
-// threads asleep between frames (the realistic case at a camera's rate): this includes the
-// futex wake-ups of two threads. Reported as p50/p99 counters in microseconds.
+// Thread layouts for the hop. The hop itself is the same in all of them: a 2 kHz counter
+// source emits, the frame crosses a real engine edge to the pass-through stage on another
+// thread, then a second edge to the sink; latency runs from the source's emission to the end
+// of the sink's call (the engine's own end-to-end figure).
+enum Layout : int {
+  kThreeThreadsPinned = 0,  // source and sink on core 0, stage on core 1: two futex wake-ups
+  kThreeThreadsUnpinned = 1,
+  kGroupedOnCore1 = 2,  // source alone on core 0; stage and sink one thread group on core 1
+};
+
+// Latency of a frame through the engine, reported as p50/p99 counters in microseconds.
+// Args: layout, idle spin of the consumer threads in microseconds (YAML idle_spin_us),
+// SCHED_FIFO priority of all threads (YAML priority; 0 = normal scheduling), and whether the
+// spin is placed around the predicted arrival (YAML idle_spin_mode: predicted) or starts as
+// soon as the thread is idle (immediate).
 void BM_OneHopLatency(benchmark::State& state) {
-  const bool pinned = state.range(0) != 0;
+  const auto layout = static_cast<Layout>(state.range(0));
   const double spin_us = static_cast<double>(state.range(1));
+  const int priority = static_cast<int>(state.range(2));
+  const bool predicted = state.range(3) != 0;
   double p50 = 0, p99 = 0, frames = 0;
+  bool fifo_refused = false;
   for (auto _ : state) {
     GraphSpec spec;
     auto src = std::make_unique<testing::CounterSource>();
     (void)src->configure({2000, 1.0});
-    auto& s = spec.add_node("src", std::move(src));
+    spec.add_node("src", std::move(src));
+    spec.add_node("stage", std::make_unique<testing::BusyStage>());
+    spec.add_node("sink", std::make_unique<testing::SeqCheckSink>());
+    // add_node returns a reference into a std::vector, which the next add_node may move:
+    // take the references only once every node is in (an earlier version of this benchmark
+    // wrote the source's and the stage's core through dangling references, so its "pinned"
+    // layout pinned only the sink).
+    NodeSpec& s = spec.nodes[0];
+    NodeSpec& w = spec.nodes[1];
+    NodeSpec& k = spec.nodes[2];
     s.rate_hz = 2000;
-    auto& w = spec.add_node("stage", std::make_unique<testing::BusyStage>());
-    auto& k = spec.add_node("sink", std::make_unique<testing::SeqCheckSink>());
-    if (pinned) {
-      s.core = 0;
-      w.core = 1;
-      k.core = 0;
+    for (NodeSpec* n : {&s, &w, &k}) n->priority = priority;
+    // The source sleeps on its absolute-deadline tick; only the consumers spin.
+    w.idle_spin_us = spin_us;
+    k.idle_spin_us = spin_us;
+    w.idle_spin_predicted = predicted;
+    k.idle_spin_predicted = predicted;
+    switch (layout) {
+      case kThreeThreadsPinned:
+        s.core = 0;
+        w.core = 1;
+        k.core = 0;
+        break;
+      case kThreeThreadsUnpinned:
+        break;
+      case kGroupedOnCore1:
+        s.core = 0;
+        w.thread = k.thread = "consumers";
+        w.core = k.core = 1;
+        break;
     }
     spec.connect("src.out", "stage.in", 4);
     spec.connect("stage.out", "sink.in", 4);
@@ -41,21 +78,29 @@ void BM_OneHopLatency(benchmark::State& state) {
     Runtime rt(*g);
     RunOptions o;
     o.quiet = true;
-    o.idle_spin_us = spin_us;
     if (!rt.run(o).is_ok()) state.SkipWithError("run failed");
     p50 = rt.summary().e2e_p50_ms * 1e3;
     p99 = rt.summary().e2e_p99_ms * 1e3;
     frames = static_cast<double>(rt.summary().e2e_count);
+    for (const auto& warning : rt.summary().warnings)
+      fifo_refused |= warning.find("SCHED_FIFO") != std::string::npos;
   }
   state.counters["p50_us"] = p50;
   state.counters["p99_us"] = p99;
   state.counters["frames"] = frames;
+  if (priority > 0) state.SetLabel(fifo_refused ? "SCHED_FIFO refused" : "SCHED_FIFO");
 }
-// Args: pinned (1/0), idle spin in microseconds before sleeping.
 BENCHMARK(BM_OneHopLatency)
-    ->Args({1, 0})
-    ->Args({0, 0})
-    ->Args({1, 50})
+    ->ArgNames({"layout", "spin_us", "prio", "predicted"})
+    ->Args({kThreeThreadsPinned, 0, 0, 0})
+    ->Args({kThreeThreadsUnpinned, 0, 0, 0})
+    ->Args({kThreeThreadsPinned, 50, 0, 0})
+    ->Args({kGroupedOnCore1, 0, 0, 0})
+    ->Args({kGroupedOnCore1, 0, 10, 0})
+    ->Args({kGroupedOnCore1, 600, 0, 0})
+    ->Args({kGroupedOnCore1, 600, 10, 0})
+    ->Args({kGroupedOnCore1, 200, 0, 1})
+    ->Args({kGroupedOnCore1, 200, 10, 1})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(1);
 

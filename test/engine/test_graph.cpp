@@ -186,5 +186,46 @@ TEST(Graph, ThreadGroupsFollowTopology) {
   EXPECT_EQ(g->nodes()[g->threads()[0].nodes[0]]->name, "src");
 }
 
+TEST(Graph, IdleSpinKnobsBelongToTheThreadGroup) {
+  GraphSpec spec;
+  ASSERT_TRUE(
+      parse_graph("nodes:\n"
+                  "  - {name: src, stage: counter_source, core: 0}\n"
+                  "  - {name: work, stage: busy, thread: consumers, core: 1,\n"
+                  "     idle_spin_us: 200, idle_spin_mode: predicted}\n"
+                  "  - {name: sink, stage: seq_check, thread: consumers, idle_spin_us: 50}\n"
+                  "edges:\n  - {from: src.out, to: work.in}\n"
+                  "  - {from: work.out, to: sink.in}\n",
+                  "g.yaml", &spec)
+          .is_ok());
+  std::unique_ptr<Graph> g;
+  ASSERT_TRUE(Graph::build(std::move(spec), test_registry(), &g).is_ok());
+  ASSERT_EQ(g->threads().size(), 2u);
+  const ThreadGroup& src = g->threads()[0];
+  const ThreadGroup& consumers = g->threads()[1];
+  EXPECT_EQ(src.name, "src");
+  EXPECT_EQ(src.idle_spin_us, 0.0);
+  EXPECT_FALSE(src.idle_spin_predicted);
+  EXPECT_EQ(consumers.name, "consumers");
+  EXPECT_EQ(consumers.core, 1);
+  EXPECT_EQ(consumers.nodes.size(), 2u);
+  EXPECT_EQ(consumers.idle_spin_us, 200.0);  // the largest of its nodes'
+  EXPECT_TRUE(consumers.idle_spin_predicted);
+}
+
+TEST(Graph, BadIdleSpinKnobsNameTheKey) {
+  auto e = build_error(
+      "nodes:\n  - {name: src, stage: counter_source}\n"
+      "  - {name: s, stage: seq_check, idle_spin_mode: sometimes}\n"
+      "edges:\n  - {from: src.out, to: s.in}\n");
+  EXPECT_NE(e.find("g.yaml:3"), std::string::npos) << e;
+  EXPECT_NE(e.find("idle_spin_mode 'sometimes'"), std::string::npos) << e;
+  e = build_error(
+      "nodes:\n  - {name: src, stage: counter_source}\n"
+      "  - {name: s, stage: seq_check, idle_spin_us: -5}\n"
+      "edges:\n  - {from: src.out, to: s.in}\n");
+  EXPECT_NE(e.find("idle_spin_us must be in"), std::string::npos) << e;
+}
+
 }  // namespace
 }  // namespace alight::engine

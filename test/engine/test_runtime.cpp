@@ -421,5 +421,25 @@ edges:
   EXPECT_EQ(static_cast<std::uint64_t>(sink(*g).received), rt.summary().frames);
 }
 
+// The low-latency layout of docs/benchmarks.md: the source alone, stage and sink one thread
+// group that sleeps between frames and spins around the predicted arrival. Whatever the
+// timing, every frame arrives, in order (drops are impossible with block edges).
+TEST(Runtime, PredictedIdleSpinDeliversEveryFrame) {
+  auto g = build(R"(nodes:
+  - {name: src, stage: counter_source, params: {count: 300}, rate_hz: 1000}
+  - {name: work, stage: busy, thread: consumers, idle_spin_us: 200, idle_spin_mode: predicted}
+  - {name: sink, stage: seq_check, thread: consumers}
+edges:
+  - {from: src.out, to: work.in, capacity: 4, overflow: block}
+  - {from: work.out, to: sink.in, capacity: 4, overflow: block}
+)");
+  Runtime rt(*g);
+  ASSERT_TRUE(rt.run(quiet()).is_ok());
+  EXPECT_EQ(sink(*g).received, 300);
+  EXPECT_EQ(sink(*g).gaps, 0);
+  EXPECT_EQ(sink(*g).reordered, 0);
+  EXPECT_EQ(rt.summary().e2e_count, 300u);
+}
+
 }  // namespace
 }  // namespace alight::engine

@@ -12,6 +12,12 @@
 //       thread: io                     # thread group; default: a thread of its own
 //       core: 0                        # CPU to pin the thread to; -1 = not pinned
 //       priority: 0                    # SCHED_FIFO priority 1..99; 0 = normal scheduling
+//       idle_spin_us: 0                # the thread spins this long for new work before it
+//                                      # sleeps on its futex (per thread group; 0 = sleep)
+//       idle_spin_mode: immediate      # immediate: spin as soon as the thread runs out of
+//                                      # work; predicted: sleep until idle_spin_us / 2 before
+//                                      # the next expected arrival (learnt from the last
+//                                      # ones), spin until idle_spin_us / 2 after it, then sleep
 //       deadline_ms: 5                 # budget per process() call; 0 = none
 //       on_miss: continue              # continue | skip_next | degrade
 //       rate_hz: 30                    # sources only: tick rate; 0 = as fast as allowed
@@ -49,6 +55,8 @@ struct NodeSpec {
   std::string thread;  // empty: a thread of its own
   int core = -1;
   int priority = 0;
+  double idle_spin_us = 0.0;
+  bool idle_spin_predicted = false;  // idle_spin_mode: predicted
   double deadline_ms = 0.0;
   OnMiss on_miss = OnMiss::kContinue;
   double rate_hz = 0.0;
@@ -103,6 +111,8 @@ struct Node {
   std::string thread;
   int core = -1;
   int priority = 0;
+  double idle_spin_us = 0.0;
+  bool idle_spin_predicted = false;
   TimeNs deadline_ns = 0;
   OnMiss on_miss = OnMiss::kContinue;
   double rate_hz = 0.0;
@@ -129,7 +139,9 @@ struct ThreadGroup {
   std::string name;
   int core = -1;
   int priority = 0;
-  std::vector<int> nodes;                                         // in topological order
+  double idle_spin_us = 0.0;         // spin before sleeping when idle; the largest of its nodes'
+  bool idle_spin_predicted = false;  // spin around the expected arrival (any node asks)
+  std::vector<int> nodes;            // in topological order
   std::unique_ptr<Notifier> wake = std::make_unique<Notifier>();  // used by the Runtime
 };
 

@@ -1,7 +1,8 @@
 // Wakes an idle stage thread when work may have arrived, without locks: an event count on a
-// futex word. A thread reads epoch(), scans its stages, and only sleeps if the epoch has not
-// moved since; producers bump the epoch and issue the (syscall) wake only when a thread is
-// actually waiting, so the busy path costs one atomic increment.
+// futex word (and ArrivalPredictor, below: when an idle thread should spin). A thread reads
+// epoch(), scans its stages, and only sleeps if the epoch has not moved since; producers bump the
+// epoch and issue the (syscall) wake only when a thread is actually waiting, so the busy path costs
+// one atomic increment.
 #pragma once
 
 #include <linux/futex.h>
@@ -29,7 +30,8 @@ class Notifier {
 
   // Sleeps until notify() moves the epoch away from `seen`, or until the absolute monotonic
   // time deadline_ns (0 = no deadline). Spurious returns are allowed; callers rescan.
-  void wait(std::uint32_t seen, TimeNs deadline_ns, TimeNs spin_ns = 0) {
+  // Returns true when the spin saw the change (the caller then knows when it happened).
+  bool wait(std::uint32_t seen, TimeNs deadline_ns, TimeNs spin_ns = 0) {
     // Optional bounded spin first: a frame that arrives within spin_ns is picked up without
     // the futex round trip (a few microseconds), at the cost of CPU while idle.
     if (spin_ns > 0) {
@@ -37,7 +39,7 @@ class Notifier {
       clock_gettime(CLOCK_MONOTONIC, &t0);
       const TimeNs end = static_cast<TimeNs>(t0.tv_sec) * kNsPerSec + t0.tv_nsec + spin_ns;
       for (int i = 0;; ++i) {
-        if (epoch_.load(std::memory_order_acquire) != seen) return;
+        if (epoch_.load(std::memory_order_acquire) != seen) return true;
         __builtin_ia32_pause();
         if ((i & 63) == 63) {
           timespec t;
@@ -62,12 +64,68 @@ class Notifier {
               tsp, nullptr, FUTEX_BITSET_MATCH_ANY);
     }
     waiters_.fetch_sub(1, std::memory_order_seq_cst);
+    return false;
   }
 
  private:
   static_assert(sizeof(std::atomic<std::uint32_t>) == sizeof(std::uint32_t));
   alignas(64) std::atomic<std::uint32_t> epoch_{0};
   std::atomic<std::uint32_t> waiters_{0};
+};
+
+// Learns when an idle thread's next piece of work is due, so that it can sleep through most
+// of the gap and spin only around the expected arrival (idle_spin_mode: predicted).
+//
+//   on_arrival(now, seen_spinning)  call when work shows up after the thread was idle; say
+//                                   whether a spin saw it (then `now` is the arrival time).
+//   plan(now, window)               what to do now that the thread is idle: sleep until
+//                                   `sleep_until` (0 = no timed wake-up of its own), then spin
+//                                   for up to `spin_ns`.
+//
+// The period is an exponential average (weight 1/8) of the gaps between arrivals. Only
+// arrivals that a spin saw are timed exactly; one found after a futex wake-up is late by the
+// wake-up (tens of microseconds on a VM), so it only re-anchors the schedule when it is far
+// off the expected time, and only trains the period until a first period is known. The
+// window is placed 3/4 before the expected time and 1/4 after it, because the thread's own
+// timed wake-up can be late, never early. A wrong estimate costs latency (the futex wake-up
+// still comes), never a lost frame.
+class ArrivalPredictor {
+ public:
+  struct Plan {
+    TimeNs sleep_until = 0;  // absolute CLOCK_MONOTONIC; 0 = do not sleep first
+    TimeNs spin_ns = 0;      // then spin this long at most
+  };
+
+  void on_arrival(TimeNs now_ns, bool seen_spinning) {
+    const TimeNs expected = expected_ns();
+    if (last_arrival_ns_ > 0 && (seen_spinning || period_ns_ == 0)) {
+      const TimeNs gap = now_ns - last_arrival_ns_;
+      period_ns_ = period_ns_ == 0 ? gap : period_ns_ + (gap - period_ns_) / 8;
+    }
+    // A late-seen arrival within half a period after the expected time is taken to be on
+    // schedule; anything else (seen exactly, early, or after a long pause) re-anchors.
+    const bool on_schedule =
+        !seen_spinning && expected > 0 && now_ns >= expected && now_ns - expected < period_ns_ / 2;
+    last_arrival_ns_ = on_schedule ? expected : now_ns;
+  }
+
+  TimeNs period_ns() const { return period_ns_; }
+  // 0 while no period is known.
+  TimeNs expected_ns() const { return period_ns_ > 0 ? last_arrival_ns_ + period_ns_ : 0; }
+
+  Plan plan(TimeNs now_ns, TimeNs window_ns) const {
+    const TimeNs expected = expected_ns();
+    if (expected == 0) return {0, window_ns};
+    const TimeNs spin_from = expected - window_ns * 3 / 4;
+    const TimeNs spin_until = expected + window_ns / 4;
+    if (now_ns < spin_from) return {spin_from, spin_until - spin_from};
+    if (now_ns < spin_until) return {0, spin_until - now_ns};
+    return {0, 0};  // the window passed without work: sleep until notified
+  }
+
+ private:
+  TimeNs last_arrival_ns_ = 0;
+  TimeNs period_ns_ = 0;
 };
 
 }  // namespace alight::engine

@@ -1,6 +1,11 @@
 // Runs a built Graph: one thread per thread group, pinned and optionally real-time, with
 // per-stage deadlines, a watchdog, tracing, a run summary and deterministic replay.
 //
+// Idle threads sleep on their group's futex event count. A group with idle_spin_us spins
+// first: at once (idle_spin_mode: immediate), or, with idle_spin_mode: predicted, it sleeps
+// until shortly before the arrival it expects from the last ones and spins only around it
+// (ArrivalPredictor), which keeps most of the latency win at a fraction of the CPU.
+//
 // Deterministic mode (RunOptions::deterministic, with the replay clock): every edge applies
 // back-pressure instead of dropping, sources run as fast as consumers allow, optional inputs
 // wait for their producer to have handled the frame, and each output keeps a 64-bit digest
@@ -32,7 +37,8 @@ struct RunOptions {
   bool single_thread = false;       // run every node on one thread (overrides thread groups)
   double watchdog_factor = 10.0;    // a call longer than factor x deadline is reported as stuck
   bool quiet = false;               // no warnings on stderr
-  double idle_spin_us = 0.0;        // an idle thread spins this long before it sleeps
+  double idle_spin_us = 0.0;        // every idle thread spins at least this long before it
+                                    // sleeps (the graph's idle_spin_us sets it per thread)
 };
 
 struct NodeSummary {
