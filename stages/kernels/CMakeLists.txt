@@ -1,9 +1,12 @@
 # Pure numeric kernels: Eigen (and optionally oneTBB) only. They know nothing of graphs.
 alight_library(alight_kernels ${CMAKE_CURRENT_SOURCE_DIR})
-# The voxel key pass is written to be vectorised, which GCC does only at -O3 (no fast-math:
-# results are the same bits as at -O2).
+# The cloud kernels' inner loops are written for vectorisation and unrolling, which GCC does
+# fully only at -O3 (no fast-math: IEEE results as at -O2).
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/voxel_grid.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/neighbor_grid.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/moving_least_squares.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/statistical_outlier_removal.cpp
     PROPERTIES COMPILE_OPTIONS -O3)
 endif()
 if(ALIGHT_WITH_TBB)
