@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "alight/kernels/moving_least_squares.hpp"
 #include "test_cloud_util.hpp"
@@ -120,6 +122,33 @@ TEST(MovingLeastSquares, ParallelEqualsSerial) {
   ASSERT_TRUE(b.run(in, ob).is_ok());
   EXPECT_EQ(oa.x, ob.x);
   EXPECT_EQ(oa.z, ob.z);
+}
+
+// The float fast path agrees with the double (PCL-arithmetic) path on every point, falling
+// back to it only rarely.
+TEST(MovingLeastSquares, FastPathMatchesExactPath) {
+  auto in = testing::noisy_sphere({0.1, 0.2, 1.2}, 0.3, 6000, 0.003, 21);
+  MovingLeastSquares mls;
+  ASSERT_TRUE(mls.configure({.search_radius_m = 0.05, .polynomial_order = 2}, in.size()).is_ok());
+  PointCloud out;
+  ASSERT_TRUE(mls.run(in, out).is_ok());
+  EXPECT_LT(mls.exact_fallbacks(), in.size() / 20);
+  std::vector<float> scratch(mls.scratch_floats());
+  std::vector<double> exact_scratch(3 * 4096);
+  double worst = 0;
+  std::size_t compared = 0;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    bool truncated = false;
+    const auto fast = mls.project(in, i, scratch.data(), exact_scratch.data(), truncated);
+    const auto exact = mls.project_exact(in, i, exact_scratch.data(), truncated);
+    ASSERT_EQ(fast.valid, exact.valid) << i;
+    if (!fast.valid) continue;
+    ++compared;
+    worst = std::max({worst, std::abs(double(fast.x) - exact.x), std::abs(double(fast.y) - exact.y),
+                      std::abs(double(fast.z) - exact.z)});
+  }
+  EXPECT_GT(compared, in.size() / 2);
+  EXPECT_LE(worst, 1e-6);
 }
 
 }  // namespace

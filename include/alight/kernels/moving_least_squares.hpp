@@ -6,18 +6,28 @@
 //   Output   one point per finite input point having ≥ 3 neighbours within search_radius_m
 //            (itself included), in input order, attributes copied; optionally normal_x/y/z and
 //            curvature (has_normals). Unorganised.
-//   Method   per point q with neighbours N (d² < r², float as FLANN): centroid and covariance in
-//            double; n = eigenvector of the smallest eigenvalue; m = q projected on the plane
-//            (n, centroid); curvature = |λ_min / trace|. For polynomial_order ≥ 2 and
-//            |N| ≥ (order+1)(order+2)/2: weighted least squares of the heights f = (p−m)·n over
-//            the Darboux frame (u, v) = (n × n.unitOrthogonal(), n.unitOrthogonal()) with weights
-//            exp(−|p−m|²/r²) (PCL uses search_radius², not sqr_gauss_param, here), solved by LLT
-//            in double; the output is m + c₀·n, normal n − c_u·u − c_v·v normalised. Otherwise the
-//            output is m with normal n.
+//   Method   per point q with neighbours N (d² < r², float as FLANN): n = eigenvector of the
+//            smallest eigenvalue of N's covariance; m = q projected on the plane (n, centroid);
+//            curvature = |λ_min / trace|. For polynomial_order ≥ 2 and |N| ≥ (order+1)(order+2)/2:
+//            weighted least squares of the heights f = (p−m)·n over the Darboux frame
+//            (u, v) = (n × n.unitOrthogonal(), n.unitOrthogonal()) with weights exp(−|p−m|²/r²)
+//            (PCL uses search_radius², not sqr_gauss_param, here); the output is m + c₀·n,
+//            normal n − c_u·u − c_v·v normalised. Otherwise the output is m with normal n.
+//   Arithmetic  fast path: neighbour offsets p − q in float (SoA, four lanes: simd4.hpp),
+//            centroid and centred covariance in float lanes summed in double, smallest
+//            eigenpair by Newton on the characteristic cubic (double), weights by a float exp
+//            polynomial (rel. error ~1e-7), the 15 + 6 distinct moments of the normal equations
+//            in float lanes with u, v, f in units of r (O(1) values), 6×6 Cholesky in double.
+//            Exact path (PCL's arithmetic: double offsets, centroid, covariance, Eigen's
+//            closed-form eigen-solver and LLT) for the points where float rounding could
+//            matter: the two smallest eigenvalues closer than 1e-2·trace, or a Cholesky pivot
+//            ratio below 1e-2 (3e-5 and 5e-3 of the points of the two PCL reference clouds).
+//            Measured against the exact path on both reference clouds: ≤ 2.4e-7 m.
 //   Params   MovingLeastSquaresConfig below. Order 0 and 1 both mean "plane only": PCL fits a
 //            polynomial only for order > 1, and order 1 would only tilt the plane PCA already fit.
-//   Precision positions are computed relative to the query point in double, so clouds far from
-//            the origin keep their precision (PCL sums absolute coordinates).
+//   Precision positions are computed relative to the query point (differences of nearby floats,
+//            exact or within an ulp), so clouds far from the origin keep their precision (PCL
+//            sums absolute coordinates).
 //   Memory   configure(max_points) reserves the grid and a neighbour buffer; run() allocates
 //            nothing within that (a neighbourhood above max_neighbors is truncated and counted in
 //            truncated_neighborhoods()).
