@@ -2,10 +2,12 @@
 // only: no PCL, no OpenCV), the counterpart of pcl_chain_peak.cpp: read_pcd, voxel 0.005 m,
 // outlier removal k=20 mul 1.0, MLS r=0.015 m order 2, RANSAC plane 0.005 m / 1000 iterations.
 // Each kernel is configured for its actual input size, and a stage's input is released once
-// the next stage has run (what a one-shot tool would do). Prints one JSON line: peak RSS
-// (getrusage ru_maxrss) after the chain, the RSS at the start of main and the difference.
+// the next stage has run (what a one-shot tool would do). Like PCL's PointXYZ chain it reads
+// x, y, z only, unless --with-color (then rgba is read and averaged by the voxel grid too).
+// Prints one JSON line: peak RSS (getrusage ru_maxrss) after the chain, the RSS at the start
+// of main and the difference.
 //
-//   alight_chain_peak [IN.pcd]
+//   alight_chain_peak [--with-color] [IN.pcd]
 #include <sys/resource.h>
 
 #include <chrono>
@@ -22,14 +24,20 @@ int main(int argc, char** argv) {
   using namespace alight::kernels;
   rusage before{};
   getrusage(RUSAGE_SELF, &before);
-  const std::string path =
-      argc > 1 ? argv[1]
-               : std::string(ALIGHT_SHARED_DATA_DIR) + "/pcl/table_scene_mug_stereo_textured.pcd";
+  std::string path =
+      std::string(ALIGHT_SHARED_DATA_DIR) + "/pcl/table_scene_mug_stereo_textured.pcd";
+  bool with_color = false;
+  for (int a = 1; a < argc; ++a) {
+    if (std::string(argv[a]) == "--with-color")
+      with_color = true;
+    else
+      path = argv[a];
+  }
   const auto t0 = std::chrono::steady_clock::now();
   std::size_t inliers = 0, points = 0;
   {
     PointCloud input, voxel, kept, smooth;
-    if (!read_pcd(path, input).is_ok()) {
+    if (!read_pcd(path, input, {.positions_only = !with_color}).is_ok()) {
       std::fprintf(stderr, "cannot read %s\n", path.c_str());
       return 1;
     }
@@ -67,9 +75,10 @@ int main(int argc, char** argv) {
   rusage after{};
   getrusage(RUSAGE_SELF, &after);
   std::printf(
-      "{\"chain\": \"alight\", \"points\": %zu, \"inliers\": %zu, \"ms_including_read\": %.1f, "
+      "{\"chain\": \"alight\", \"fields\": \"%s\", \"points\": %zu, \"inliers\": %zu, "
+      "\"ms_including_read\": %.1f, "
       "\"peak_rss_mb\": %.2f, \"rss_before_data_mb\": %.2f, \"data_peak_mb\": %.2f}\n",
-      points, inliers, ms, after.ru_maxrss / 1024.0, before.ru_maxrss / 1024.0,
-      (after.ru_maxrss - before.ru_maxrss) / 1024.0);
+      with_color ? "xyz+rgba" : "xyz", points, inliers, ms, after.ru_maxrss / 1024.0,
+      before.ru_maxrss / 1024.0, (after.ru_maxrss - before.ru_maxrss) / 1024.0);
   return 0;
 }

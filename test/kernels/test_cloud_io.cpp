@@ -4,6 +4,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <string>
 
 #include "alight/kernels/cloud_io.hpp"
@@ -163,6 +164,41 @@ TEST(PcdReader, ReadsPclTableSceneCompressed) {
   EXPECT_EQ(c.height, 480u);
   EXPECT_TRUE(c.has_color);
   EXPECT_EQ(c.count_finite(), 209280u);
+}
+
+// A payload far larger than the LZF decoder's 64 KiB ring buffer (elements straddle its wrap
+// and its flushes), every field present; and the positions-only read of the same bytes.
+TEST(PcdReader, LargeCompressedCloudRoundTripsAndPositionsOnlySkipsTheRest) {
+  PointCloud c;
+  c.has_color = c.has_label = c.has_normals = true;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  for (int i = 0; i < 50001; ++i) {  // odd: field columns do not start ring-aligned
+    c.push_back(u(rng), u(rng), i % 7 == 0 ? NAN : u(rng));
+    c.rgba.back() = static_cast<std::uint32_t>(rng());
+    c.label.back() = static_cast<std::uint32_t>(i % 13);
+    c.normal_x.back() = 0.0f;  // compressible columns: LZF back-references
+    c.normal_y.back() = u(rng);
+    c.normal_z.back() = 1.0f;
+    c.curvature.back() = 0.001f * static_cast<float>(i % 5);
+  }
+  std::string bytes;
+  ASSERT_TRUE(serialise_pcd(c, PcdEncoding::kBinaryCompressed, bytes).is_ok());
+  ASSERT_LT(bytes.size(), c.size() * 24);  // compressed: 32 bytes a point uncompressed
+  PointCloud all, xyz;
+  ASSERT_TRUE(parse_pcd(bytes, all, "large").is_ok());
+  expect_same_float(c.x, all.x);
+  expect_same_float(c.y, all.y);
+  expect_same_float(c.z, all.z);
+  expect_same_float(c.normal_x, all.normal_x);
+  expect_same_float(c.curvature, all.curvature);
+  EXPECT_EQ(c.rgba, all.rgba);
+  EXPECT_EQ(c.label, all.label);
+  ASSERT_TRUE(parse_pcd(bytes, xyz, "large", {.positions_only = true}).is_ok());
+  EXPECT_FALSE(xyz.has_color || xyz.has_label || xyz.has_normals);
+  EXPECT_TRUE(xyz.rgba.empty() && xyz.label.empty() && xyz.normal_x.empty());
+  expect_same_float(c.x, xyz.x);
+  expect_same_float(c.z, xyz.z);
 }
 
 TEST(PlyWriter, WritesAHeaderAndOneRowPerFinitePoint) {

@@ -6,7 +6,8 @@
 //                required; rgb/rgba (any 4-byte type, stored as packed 0xAARRGGBB), label
 //                (integer types), normal_x/y/z + curvature are read when present; any other
 //                field (including '_' padding and COUNT > 1) is skipped. Organised clouds keep
-//                width/height; NaN points are kept as NaN.
+//                width/height; NaN points are kept as NaN. PcdReadOptions::positions_only
+//                reads x, y, z alone (the other fields are skipped while decoding).
 //                A malformed file (truncated data, counts that disagree, unknown TYPE or SIZE,
 //                corrupt LZF, non-numeric ASCII) gives a kDataLoss / kInvalidArgument Status naming
 //                the file, the header line or data line and the field — never a crash.
@@ -33,9 +34,14 @@ namespace alight::kernels {
 
 enum class PcdEncoding { kAscii, kBinary, kBinaryCompressed };
 
-Status read_pcd(const std::string& path, PointCloud& out);
+struct PcdReadOptions {
+  bool positions_only = false;  // read x, y, z only (what a PointXYZ pipeline keeps)
+};
+
+Status read_pcd(const std::string& path, PointCloud& out, const PcdReadOptions& options = {});
 // Parses PCD bytes already in memory; `name` is used in error messages.
-Status parse_pcd(std::string_view bytes, PointCloud& out, const char* name = "<memory>");
+Status parse_pcd(std::string_view bytes, PointCloud& out, const char* name = "<memory>",
+                 const PcdReadOptions& options = {});
 
 Status write_pcd(const std::string& path, const PointCloud& cloud, PcdEncoding encoding);
 // Serialises into `bytes` (for tests and in-memory round trips).

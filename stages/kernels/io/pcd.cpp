@@ -260,7 +260,8 @@ class FieldMajorLzfSink {
 
 }  // namespace
 
-Status parse_pcd(std::string_view bytes, PointCloud& out, const char* name) {
+Status parse_pcd(std::string_view bytes, PointCloud& out, const char* name,
+                 const PcdReadOptions& options) {
   out = PointCloud{std::move(out.x),        std::move(out.y),        std::move(out.z),
                    std::move(out.rgba),     std::move(out.label),    std::move(out.normal_x),
                    std::move(out.normal_y), std::move(out.normal_z), std::move(out.curvature)};
@@ -399,6 +400,11 @@ Status parse_pcd(std::string_view bytes, PointCloud& out, const char* name) {
   }
   if (!has[int(Role::kX)] || !has[int(Role::kY)] || !has[int(Role::kZ)])
     return Status::make(StatusCode::kInvalidArgument, "%s: FIELDS must include x, y and z", name);
+  if (options.positions_only) {
+    for (Field& f : fields)
+      if (f.role != Role::kX && f.role != Role::kY && f.role != Role::kZ) f.role = Role::kSkip;
+    has[int(Role::kColor)] = has[int(Role::kLabel)] = has[int(Role::kNormalX)] = false;
+  }
   out.has_color = has[int(Role::kColor)];
   out.has_label = has[int(Role::kLabel)];
   out.has_normals =
@@ -509,7 +515,7 @@ Status parse_pcd(std::string_view bytes, PointCloud& out, const char* name) {
                       data_kind.c_str());
 }
 
-Status read_pcd(const std::string& path, PointCloud& out) {
+Status read_pcd(const std::string& path, PointCloud& out, const PcdReadOptions& options) {
   // One read of exactly the file's size (a stream iterator would grow the string by doubling).
   struct stat info {};
   if (::stat(path.c_str(), &info) != 0)
@@ -522,7 +528,7 @@ Status read_pcd(const std::string& path, PointCloud& out) {
   const bool ok = std::fread(bytes.data(), 1, bytes.size(), f) == bytes.size();
   std::fclose(f);
   if (!ok) return Status::make(StatusCode::kDataLoss, "%s: read error", path.c_str());
-  return parse_pcd(bytes, out, path.c_str());
+  return parse_pcd(bytes, out, path.c_str(), options);
 }
 
 Status serialise_pcd(const PointCloud& cloud, PcdEncoding encoding, std::string& bytes) {
