@@ -7,7 +7,9 @@
 //   Method   for every finite point p: the k+1 nearest finite points including p itself (exact,
 //            NeighborGrid), d̄(p) = mean of the square roots of the k squared distances after the
 //            first (PCL's "k = 0 is the query point"; with duplicates the first is any point at
-//            distance 0), summed in double and stored as float. μ = Σd̄/n, σ² sample variance
+//            distance 0), summed in double in the search's order (PCL sums in ascending order;
+//            the sums differ by ~1e-16 relative, far below the float d̄ is stored as, so the kept
+//            set is PCL's) and stored as float. μ = Σd̄/n, σ² sample variance
 //            (n−1) from Σd̄ and Σd̄² with PCL's float squares; a point is removed iff d̄ > μ + mul·σ
 //            (strict), so ties at the threshold are kept.
 //   Params   StatisticalOutlierRemovalConfig below.
