@@ -1,6 +1,7 @@
 #include "alight/stages/map_stages.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
@@ -38,6 +39,8 @@ void GridStage::declare(ParamTable<Config>& t) {
   t.add("p_clamp_min", &Config::p_clamp_min, "", "lower clamp of p(safe)", 0, 0.5);
   t.add("p_clamp_max", &Config::p_clamp_max, "", "upper clamp of p(safe)", 0.5, 1);
   t.add("p_safe_threshold", &Config::p_safe_threshold, "", "a cell is safe from this p", 0.5, 1);
+  t.add("height_blend", &Config::height_blend, "",
+        "weight of a frame's mean height in a cell's height", 0.001, 1);
 }
 Status GridStage::configure(const Config& c) {
   kernels::GridMap::Config g;
@@ -48,6 +51,7 @@ Status GridStage::configure(const Config& c) {
   g.p_clamp_min = c.p_clamp_min;
   g.p_clamp_max = c.p_clamp_max;
   g.p_safe_threshold = c.p_safe_threshold;
+  g.height_blend = c.height_blend;
   g.max_points_per_frame = static_cast<std::int32_t>(2 * (1 << 18));
   return map_->configure(g);
 }
@@ -156,7 +160,7 @@ Status MapReportStage::start(engine::StartContext& sc) {
     return Status::make(StatusCode::kInvalidArgument, "out_dir %s: %s", config_.out_dir.c_str(),
                         ec.message().c_str());
   path_.reserve(kMaxPathPoints);
-  chosen_patches_.reserve(kMaxChosenPatches);
+  chosen_sites_.reserve(kMaxChosenPatches);
   return Status::ok();
 }
 Status MapReportStage::process(engine::Context&) {
@@ -165,8 +169,8 @@ Status MapReportStage::process(engine::Context&) {
   if (path_.size() < path_.capacity()) path_.emplace_back(p.x(), p.y());
   if (site.has()) {
     site_ = site.get().site;
-    if (site_.found && chosen_patches_.size() < chosen_patches_.capacity())
-      chosen_patches_.push_back(site_.patch);
+    if (site_.found && chosen_sites_.size() < chosen_sites_.capacity())
+      chosen_sites_.push_back({update.get().pose.stamp_ns, site_});
   }
   return Status::ok();
 }
@@ -185,7 +189,14 @@ void MapReportStage::stop() {
   const cv::Mat img = vision::render_map_image(*map_, o);
   if (!img.empty() && !cv::imwrite(png, img)) error_ = png + ": cannot write";
   files_ = yaml + ", " + png;
-  if (!truth_) return;
+  std::vector<std::int64_t> false_safe(chosen_sites_.size(), -1);  // -1: no ground truth
+  if (truth_) score_against_truth(&false_safe);
+  const std::string sites = (fs::path(config_.out_dir) / "sites.csv").string();
+  s = write_sites_csv(sites, false_safe);
+  if (!s.is_ok()) error_ = s.message();
+  files_ += ", " + sites;
+}
+void MapReportStage::score_against_truth(std::vector<std::int64_t>* false_safe) {
   // The overflown area: truth cells within overflown_radius_m of the path.
   const TruthMap& t = *truth_;
   std::vector<std::uint8_t> mask(t.safe.size(), 0);
@@ -205,9 +216,36 @@ void MapReportStage::stop() {
   score_ = kernels::score_map(*map_, t.safe.data(), t.ix0, t.iy0, t.cols, t.rows, mask.data());
   scored_ = true;
   false_safe_in_patch_ = 0;
-  for (const auto& b : chosen_patches_)
+  for (std::size_t i = 0; i < chosen_sites_.size(); ++i) {
+    const kernels::CellBox& b = chosen_sites_[i].site.patch;
+    std::int64_t& n = (*false_safe)[i];
+    n = 0;
     for (int y = b.min_y; y <= b.max_y; ++y)
-      for (int x = b.min_x; x <= b.max_x; ++x) false_safe_in_patch_ += t.safe_at_cell(x, y) ? 0 : 1;
+      for (int x = b.min_x; x <= b.max_x; ++x) n += t.safe_at_cell(x, y) ? 0 : 1;
+    false_safe_in_patch_ += n;
+  }
+}
+Status MapReportStage::write_sites_csv(const std::string& path,
+                                       const std::vector<std::int64_t>& false_safe) const {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) return Status::make(StatusCode::kNotFound, "%s: cannot write", path.c_str());
+  std::fprintf(f,
+               "stamp_ns,x_m,y_m,z_m,cost,j_d_m,j_un_m,patch_min_x,patch_min_y,patch_max_x,"
+               "patch_max_y,false_safe_cells\n");
+  for (std::size_t i = 0; i < chosen_sites_.size(); ++i) {
+    const ChosenSite& c = chosen_sites_[i];
+    const kernels::LandingSite& s = c.site;
+    std::fprintf(f, "%lld,%.3f,%.3f,%.3f,%.6f,%.4f,%.4f,%d,%d,%d,%d,",
+                 static_cast<long long>(c.stamp_ns), s.position_W.x(), s.position_W.y(),
+                 s.position_W.z(), s.cost, s.j_d_m, s.j_un_m, s.patch.min_x, s.patch.min_y,
+                 s.patch.max_x, s.patch.max_y);
+    if (false_safe[i] >= 0) std::fprintf(f, "%lld", static_cast<long long>(false_safe[i]));
+    std::fputc('\n', f);
+  }
+  const bool ok = std::ferror(f) == 0;
+  if (std::fclose(f) != 0 || !ok)
+    return Status::make(StatusCode::kDataLoss, "%s: write failed", path.c_str());
+  return Status::ok();
 }
 std::string MapReportStage::report_text() const {
   std::ostringstream os;
@@ -222,7 +260,7 @@ std::string MapReportStage::report_text() const {
                   static_cast<long long>(score_.tp), static_cast<long long>(score_.tn),
                   static_cast<long long>(score_.fp), static_cast<long long>(score_.fn),
                   static_cast<long long>(score_.unknown), 100 * score_.precision_safe,
-                  static_cast<long long>(false_safe_in_patch_), chosen_patches_.size());
+                  static_cast<long long>(false_safe_in_patch_), chosen_sites_.size());
     os << buf;
   }
   return os.str();
@@ -239,7 +277,7 @@ std::string MapReportStage::report_json() const {
        << ", \"tn\": " << score_.tn << ", \"fp\": " << score_.fp << ", \"fn\": " << score_.fn
        << ", \"unknown\": " << score_.unknown
        << ", \"false_safe_in_chosen_patches\": " << false_safe_in_patch_
-       << ", \"chosen_patches\": " << chosen_patches_.size();
+       << ", \"chosen_patches\": " << chosen_sites_.size();
   }
   if (!error_.empty()) os << ", \"error\": \"" << error_ << "\"";
   os << "}";

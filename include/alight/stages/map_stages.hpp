@@ -19,7 +19,7 @@ namespace alight::stages {
 //   outputs: update (GridUpdate: the frame's GridDelta and a pointer to the map)
 //   params:  cell_size_m (0.1), max_tiles (4096 tiles of 64x64 cells = 0.17 km^2),
 //            p_hit (0.7), p_miss (0.4), p_clamp_min (0.1192), p_clamp_max (0.971),
-//            p_safe_threshold (0.95)
+//            p_safe_threshold (0.95), height_blend (0.25: weight of a frame's mean height)
 //   full:    beyond max_tiles new cells are refused and counted (see grid_map.hpp)
 //   memory:  max_tiles x 16 KiB, reserved in configure()
 //   publishes on the board: "grid_map" (the map, for assess and map_report on this thread)
@@ -33,6 +33,7 @@ class GridStage final : public engine::Stage {
     double p_clamp_min = 0.1192;
     double p_clamp_max = 0.971;
     double p_safe_threshold = 0.95;
+    double height_blend = 0.25;
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
@@ -88,7 +89,9 @@ class AssessStage final : public engine::Stage, public engine::Reporter {
 //   params:  out_dir (directory for map.yaml/map.pgm/map.png), scale (px per cell),
 //            overflown_radius_m (1.5): accuracy is scored over the cells within this
 //            distance of the drone's path (the overflown area); unknown counts as unsafe
-//   also:    counts ground-truth-unsafe cells inside every patch assess ever chose
+//   also:    counts ground-truth-unsafe cells inside every patch assess ever chose, and
+//            writes sites.csv: every site assess published (time, centre, cost terms, patch
+//            cells, and its false-safe cells when there is a ground truth), ≤ 4096 kept
 class MapReportStage final : public engine::Stage, public engine::Reporter {
  public:
   struct Config {
@@ -116,7 +119,15 @@ class MapReportStage final : public engine::Stage, public engine::Reporter {
   const kernels::GridMap* map_ = nullptr;
   std::shared_ptr<const TruthMap> truth_;
   std::vector<Eigen::Vector2d> path_;
-  std::vector<kernels::CellBox> chosen_patches_;
+  void score_against_truth(std::vector<std::int64_t>* false_safe_per_site);
+  Status write_sites_csv(const std::string& path,
+                         const std::vector<std::int64_t>& false_safe_per_site) const;
+
+  struct ChosenSite {
+    TimeNs stamp_ns = 0;
+    kernels::LandingSite site;
+  };
+  std::vector<ChosenSite> chosen_sites_;
   kernels::LandingSite site_;
   Eigen::Vector3d drone_W_ = Eigen::Vector3d::Zero();
   kernels::MapScore score_;
