@@ -10,8 +10,8 @@ clock: replay
 nodes:
   - {name: driver, stage: replay_source, rate_hz: 8, thread: driver, core: 0,
      params: {dataset: out/dataset}}
-  - {name: segment, stage: segment, params: {mode: model}, deadline_ms: 150, on_miss: continue,
-     core: 1}
+  - {name: segment, stage: segment, params: {mode: model, safe_logit_bias: 1.0},
+     deadline_ms: 150, on_miss: continue, core: 1}
   - {name: disparity, stage: disparity, params: {num_disparities: 64, block_size: 5},
      deadline_ms: 150, core: 0}
   - {name: cloud, stage: cloud, params: {pixel_stride: 2, max_range_m: 7}, deadline_ms: 10,

@@ -41,6 +41,8 @@ void SegmentStage::declare(ParamTable<Config>& t) {
   t.add("input_width", &Config::input_width, "px", "network input width", 16, 4096);
   t.add("input_height", &Config::input_height, "px", "network input height", 16, 4096);
   t.add("threads", &Config::threads, "threads", "OpenCV threads for inference", 1, 64);
+  t.add("safe_logit_bias", &Config::safe_logit_bias, "",
+        "added to the safe classes' scores before the argmax (0: plain argmax)", -100, 100);
 }
 
 Status SegmentStage::configure(const Config& c) {
@@ -58,6 +60,7 @@ Status SegmentStage::start(engine::StartContext& sc) {
     mc.class_table_path = config_.class_table_path;
     mc.input_width = config_.input_width;
     mc.input_height = config_.input_height;
+    mc.safe_logit_bias = config_.safe_logit_bias;
     ALIGHT_RETURN_IF_ERROR(model_.configure(mc));
   }
   const int w = rig->rgb.width, h = rig->rgb.height;

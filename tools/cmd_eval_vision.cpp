@@ -182,6 +182,10 @@ int eval_segmentation(int argc, char** argv) {
   a.option("--max-frames", "N", "stop after N frames per dataset (0 = all)", &max_frames);
   a.option("--threads", "N", "cv::setNumThreads", &threads);
   a.flag("--swap-rb", "feed RGB instead of BGR (mmsegmentation models)", &swap_rb);
+  a.option("--safe-logit-bias", "B",
+           "added to the safe classes' scores before the argmax (the segment stage's "
+           "safe_logit_bias; 0 = plain argmax)",
+           &config.safe_logit_bias);
   a.flag("--json", "print figures as JSON", &json);
   if (int rc = a.parse(argc, argv); rc >= 0) return rc;
   if (datasets.empty()) {

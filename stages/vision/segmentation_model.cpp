@@ -87,13 +87,18 @@ Status SegmentationModel::run_network(const cv::Mat& resized_bgr) {
   // Channel-major scan: each plane is read contiguously; best holds the running maximum.
   std::uint8_t* best_channel = net_labels_.ptr<std::uint8_t>();
   if (best_score_.size() != plane) best_score_.resize(plane);  // only at configure/size change
-  std::copy(scores, scores + plane, best_score_.begin());
+  const auto bias_of = [&](int c) {
+    return table_.safe[channel_to_class_[c]] ? static_cast<float>(config_.safe_logit_bias) : 0.f;
+  };
+  const float bias0 = bias_of(0);
+  for (std::size_t i = 0; i < plane; ++i) best_score_[i] = scores[i] + bias0;
   std::fill(best_channel, best_channel + plane, 0);
   for (int c = 1; c < channels; ++c) {
     const float* p = scores + c * plane;
+    const float bias = bias_of(c);
     for (std::size_t i = 0; i < plane; ++i)
-      if (p[i] > best_score_[i]) {
-        best_score_[i] = p[i];
+      if (p[i] + bias > best_score_[i]) {
+        best_score_[i] = p[i] + bias;
         best_channel[i] = static_cast<std::uint8_t>(c);
       }
   }

@@ -124,6 +124,37 @@ TEST(SegmentationModel, MatchesPythonReference) {
   EXPECT_LT(lo, hi);
 }
 
+// The safe-logit bias moves pixels monotonically between the safe class and the rest: a
+// positive bias only ever turns pixels safe, a negative one only ever turns them unsafe, and
+// a bias beyond the scores' range decides every pixel.
+TEST(SegmentationModel, SafeLogitBiasMovesTheOperatingPointMonotonically) {
+  const cv::Mat input = cv::imread(kRoot + "/test/data/segmentation/input.png", cv::IMREAD_COLOR);
+  ASSERT_FALSE(input.empty());
+  const auto safe_mask = [&](double bias, cv::Mat* labels) {
+    SegmentationModel::Config c = model_config();
+    c.safe_logit_bias = bias;
+    SegmentationModel m;
+    EXPECT_TRUE(m.configure(c).is_ok());
+    EXPECT_TRUE(m.segment(input, *labels).is_ok());
+    return *labels == static_cast<int>(SemanticClass::kSafeLanding);
+  };
+  cv::Mat plain, up, down, all, none;
+  const cv::Mat safe0 = safe_mask(0.0, &plain), safe_up = safe_mask(1.0, &up),
+                safe_down = safe_mask(-1.0, &down), safe_all = safe_mask(100.0, &all),
+                safe_none = safe_mask(-100.0, &none);
+  const int n0 = cv::countNonZero(safe0);
+  ASSERT_GT(n0, 0);
+  ASSERT_LT(n0, static_cast<int>(input.total()));
+  EXPECT_GT(cv::countNonZero(safe_up), n0);
+  EXPECT_LT(cv::countNonZero(safe_down), n0);
+  EXPECT_EQ(cv::countNonZero(safe0 & ~safe_up), 0);    // nothing safe became unsafe
+  EXPECT_EQ(cv::countNonZero(safe_down & ~safe0), 0);  // nothing unsafe became safe
+  // Pixels that stay unsafe keep their class.
+  EXPECT_EQ(cv::countNonZero((plain != up) & ~safe_up), 0);
+  EXPECT_EQ(cv::countNonZero(safe_all), static_cast<int>(input.total()));
+  EXPECT_EQ(cv::countNonZero(safe_none), 0);
+}
+
 TEST(SegmentationModel, GroundTruthModeCopiesLabels) {
   cv::Mat truth(3, 5, CV_8UC1, cv::Scalar(6)), labels;
   truth.at<std::uint8_t>(1, 2) = 3;

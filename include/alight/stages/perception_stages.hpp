@@ -13,7 +13,9 @@ namespace alight::stages {
 //   inputs:  frame (Frame)
 //   outputs: labels (Labels, CV_8U SemanticClass at the RGB resolution)
 //   params:  mode (model | ground_truth, default model), model_path, class_table_path,
-//            input_width / input_height (px, the network's input), threads (OpenCV)
+//            input_width / input_height (px, the network's input), threads (OpenCV),
+//            safe_logit_bias (0: plain argmax; > 0 favours the safe classes, see
+//            segmentation_model.hpp)
 //   memory:  the network's blobs, allocated in start(); one label image per pooled message
 //   example: {name: segment, stage: segment, params: {mode: ground_truth}}
 class SegmentStage final : public engine::Stage {
@@ -25,6 +27,7 @@ class SegmentStage final : public engine::Stage {
     int input_width = 256;
     int input_height = 192;
     int threads = 2;
+    double safe_logit_bias = 0.0;
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);

@@ -11,6 +11,10 @@
 //   Network  one input (1, 3, H, W) float: (pixel − mean_bgr) · scale, BGR unless swap_rb;
 //            one output (1, C, h, w) of logits or scores, C = class table size.
 //   Params   Config below. Ground-truth mode (no network) is copy_ground_truth().
+//            safe_logit_bias b moves the operating point: a safe class wins a pixel iff its
+//            score + b beats every other score (b = 0: plain argmax, what mIoU measures;
+//            b > 0 trades safe precision for safe recall, b < 0 the other way). Scores are
+//            compared before any softmax, so the bias costs nothing.
 //   Memory   resized image, input blob, output blob and the small label image are allocated at
 //            configure(), when a dry run also checks the output's channel count. OpenCV DNN
 //            reuses its internal buffers across forward() calls of the same input shape.
@@ -37,7 +41,8 @@ class SegmentationModel {
     int input_height = 192;  // pixels
     std::array<double, 3> mean_bgr{103.53, 116.28, 123.675};  // subtracted per channel
     double scale = 1.0 / 57.6;                                // multiplied after the mean
-    bool swap_rb = false;  // true for networks trained on RGB (e.g. mmsegmentation's)
+    bool swap_rb = false;          // true for networks trained on RGB (e.g. mmsegmentation's)
+    double safe_logit_bias = 0.0;  // added to the safe classes' scores before the argmax
   };
 
   Status configure(const Config& config);
