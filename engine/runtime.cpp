@@ -199,7 +199,9 @@ void Runtime::thread_main(int gi) {
     }
     if (all_done) break;
     if (progress) {
-      if (predict && was_idle) arrivals.on_arrival(monotonic_now_ns(), seen_spinning);
+      // The context holds the header of the last frame this thread handled.
+      if (predict && was_idle)
+        arrivals.on_arrival(monotonic_now_ns(), ts.ctx.header().origin_mono_ns, seen_spinning);
       was_idle = false;
       continue;
     }

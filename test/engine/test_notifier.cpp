@@ -17,53 +17,74 @@ TEST(ArrivalPredictor, WithoutAPeriodSpinsTheWholeWindowAtOnce) {
   auto plan = p.plan(1'000 * kUs, 200 * kUs);
   EXPECT_EQ(plan.sleep_until, 0);
   EXPECT_EQ(plan.spin_ns, 200 * kUs);
-  p.on_arrival(1'000 * kUs, false);  // one arrival: still no period
+  p.on_arrival(1'005 * kUs, 1'000 * kUs, false);  // one frame: still no period
   EXPECT_EQ(p.period_ns(), 0);
   EXPECT_EQ(p.expected_ns(), 0);
 }
 
-TEST(ArrivalPredictor, LearnsThePeriodAndSpinsAroundTheNextArrival) {
+TEST(ArrivalPredictor, LearnsThePeriodFromOriginsAndSpinsAroundTheNextArrival) {
   ArrivalPredictor p;
-  for (int i = 0; i < 5; ++i) p.on_arrival(i * 500 * kUs, true);
+  // Frames emitted every 500 us, seen by this thread 10 us after their emission.
+  for (int i = 0; i < 5; ++i) p.on_arrival(i * 500 * kUs + 10 * kUs, i * 500 * kUs, true);
   EXPECT_EQ(p.period_ns(), 500 * kUs);
-  EXPECT_EQ(p.expected_ns(), 2'500 * kUs);
-  // Idle right after the last frame: sleep until 3/4 of the window before the expected time,
-  // then spin through it.
-  auto plan = p.plan(2'010 * kUs, 200 * kUs);
-  EXPECT_EQ(plan.sleep_until, 2'350 * kUs);
+  EXPECT_EQ(p.delay_ns(), 10 * kUs);
+  EXPECT_EQ(p.expected_ns(), 2'510 * kUs);
+  // Idle right after the last frame: sleep until 3/4 of the window before the expected
+  // arrival, then spin through it.
+  auto plan = p.plan(2'020 * kUs, 200 * kUs);
+  EXPECT_EQ(plan.sleep_until, 2'360 * kUs);
   EXPECT_EQ(plan.spin_ns, 200 * kUs);
   // Inside the window: spin for what is left of it.
-  plan = p.plan(2'450 * kUs, 200 * kUs);
+  plan = p.plan(2'460 * kUs, 200 * kUs);
   EXPECT_EQ(plan.sleep_until, 0);
   EXPECT_EQ(plan.spin_ns, 100 * kUs);
-  // The window passed without work: sleep until notified.
+  // The window passed without work (a lost frame): aim at the tick after.
   plan = p.plan(2'600 * kUs, 200 * kUs);
+  EXPECT_EQ(plan.sleep_until, 2'860 * kUs);
+  EXPECT_EQ(plan.spin_ns, 200 * kUs);
+  // A long silence: stop spinning, sleep until notified.
+  plan = p.plan(2'510 * kUs + 5 * 500 * kUs, 200 * kUs);
   EXPECT_EQ(plan.sleep_until, 0);
   EXPECT_EQ(plan.spin_ns, 0);
 }
 
-TEST(ArrivalPredictor, ALateSeenArrivalKeepsTheSchedule) {
+TEST(ArrivalPredictor, AFrameNoticedLateDoesNotShiftTheSchedule) {
   ArrivalPredictor p;
-  for (int i = 0; i < 4; ++i) p.on_arrival(i * 500 * kUs, true);
-  ASSERT_EQ(p.expected_ns(), 2'000 * kUs);
-  // Found 80 us late after a futex wake-up: neither the anchor nor the period moves.
-  p.on_arrival(2'080 * kUs, false);
+  for (int i = 0; i < 4; ++i) p.on_arrival(i * 500 * kUs + 10 * kUs, i * 500 * kUs, true);
+  ASSERT_EQ(p.expected_ns(), 2'010 * kUs);
+  // Noticed 80 us late, after a futex wake-up: the next window is still placed from the
+  // origin, with the delay that the spins measured.
+  p.on_arrival(2'090 * kUs, 2'000 * kUs, false);
   EXPECT_EQ(p.period_ns(), 500 * kUs);
-  EXPECT_EQ(p.expected_ns(), 2'500 * kUs);
-  // After a long pause the schedule is re-anchored on the arrival itself.
-  p.on_arrival(9'000 * kUs, false);
-  EXPECT_EQ(p.period_ns(), 500 * kUs);
-  EXPECT_EQ(p.expected_ns(), 9'500 * kUs);
+  EXPECT_EQ(p.delay_ns(), 10 * kUs);
+  EXPECT_EQ(p.expected_ns(), 2'510 * kUs);
+  // A late-noticed frame can only lower the delay estimate.
+  p.on_arrival(2'506 * kUs, 2'500 * kUs, false);
+  EXPECT_EQ(p.delay_ns(), 6 * kUs);
 }
 
-TEST(ArrivalPredictor, ThePeriodFollowsARateChangeGradually) {
+TEST(ArrivalPredictor, ADelaySeededFromALateFrameIsCorrectedBySpins) {
+  ArrivalPredictor p;
+  p.on_arrival(80 * kUs, 0, false);  // the first frame woke the thread: 80 us is an overestimate
+  for (int i = 1; i < 40; ++i) p.on_arrival(i * 500 * kUs + 5 * kUs, i * 500 * kUs, true);
+  EXPECT_NEAR(static_cast<double>(p.delay_ns()), 5.0 * kUs, 1.0 * kUs);
+}
+
+TEST(ArrivalPredictor, ThePeriodFollowsARateChangeGraduallyAndIgnoresPauses) {
   ArrivalPredictor p;
   TimeNs t = 0;
-  for (int i = 0; i < 3; ++i) p.on_arrival(t += 500 * kUs, true);
+  // Each frame is noticed 3 us after its origin.
+  const auto frame_after = [&](TimeNs gap) {
+    t += gap;
+    p.on_arrival(t + 3 * kUs, t, true);
+  };
+  for (int i = 0; i < 3; ++i) frame_after(500 * kUs);
   ASSERT_EQ(p.period_ns(), 500 * kUs);
-  p.on_arrival(t += 1'300 * kUs, true);  // one gap of 1.3 ms moves it by an eighth of 0.8 ms
-  EXPECT_EQ(p.period_ns(), 600 * kUs);
-  for (int i = 0; i < 60; ++i) p.on_arrival(t += 1'000 * kUs, true);
+  frame_after(900 * kUs);  // one gap of 0.9 ms moves it by an eighth of 0.4 ms
+  EXPECT_EQ(p.period_ns(), 550 * kUs);
+  frame_after(10'000 * kUs);  // a pause: not a period
+  EXPECT_EQ(p.period_ns(), 550 * kUs);
+  for (int i = 0; i < 60; ++i) frame_after(1'000 * kUs);
   EXPECT_NEAR(static_cast<double>(p.period_ns()), 1'000.0 * kUs, 5.0 * kUs);
 }
 

@@ -76,56 +76,78 @@ class Notifier {
 // Learns when an idle thread's next piece of work is due, so that it can sleep through most
 // of the gap and spin only around the expected arrival (idle_spin_mode: predicted).
 //
-//   on_arrival(now, seen_spinning)  call when work shows up after the thread was idle; say
-//                                   whether a spin saw it (then `now` is the arrival time).
-//   plan(now, window)               what to do now that the thread is idle: sleep until
-//                                   `sleep_until` (0 = no timed wake-up of its own), then spin
-//                                   for up to `spin_ns`.
+//   on_arrival(now, origin, seen_spinning)  call when work shows up after the thread was
+//                 idle: `origin` is the source emission time of the frame it handled
+//                 (MsgHeader::origin_mono_ns), `seen_spinning` whether a spin saw the work
+//                 arrive (then `now` is the arrival time; otherwise it is late by a wake-up).
+//   plan(now, window)  what to do now that the thread is idle: sleep until `sleep_until`
+//                 (0 = no timed wake-up of its own), then spin for up to `spin_ns`.
 //
-// The period is an exponential average (weight 1/8) of the gaps between arrivals. Only
-// arrivals that a spin saw are timed exactly; one found after a futex wake-up is late by the
-// wake-up (tens of microseconds on a VM), so it only re-anchors the schedule when it is far
-// off the expected time, and only trains the period until a first period is known. The
-// window is placed 3/4 before the expected time and 1/4 after it, because the thread's own
-// timed wake-up can be late, never early. A wrong estimate costs latency (the futex wake-up
-// still comes), never a lost frame.
+// The schedule is predicted from the frames' origins, not from when the thread noticed them:
+// origins are the source's own ticks, free of this thread's wake-up latency (tens of
+// microseconds on a VM), so a late-noticed frame cannot shift the schedule. The period is an
+// exponential average (weight 1/8) of the gaps between origins; a gap of more than twice the
+// period (a pause, lost frames) is not trained on. The delay from origin to arrival here (the
+// upstream stages) is an average of the delays that a spin saw; a late-noticed frame only
+// lowers it (the true delay is at most what was noticed), or seeds it. The window is placed
+// 3/4 before the expected arrival and 1/4 after, because the thread's own timed wake-up can
+// be late, never early. A wrong estimate costs latency (the futex wake-up still comes), never
+// a lost frame.
 class ArrivalPredictor {
  public:
+  static constexpr TimeNs kMaxMissedPeriods = 4;
   struct Plan {
     TimeNs sleep_until = 0;  // absolute CLOCK_MONOTONIC; 0 = do not sleep first
     TimeNs spin_ns = 0;      // then spin this long at most
   };
 
-  void on_arrival(TimeNs now_ns, bool seen_spinning) {
-    const TimeNs expected = expected_ns();
-    if (last_arrival_ns_ > 0 && (seen_spinning || period_ns_ == 0)) {
-      const TimeNs gap = now_ns - last_arrival_ns_;
-      period_ns_ = period_ns_ == 0 ? gap : period_ns_ + (gap - period_ns_) / 8;
+  void on_arrival(TimeNs now_ns, TimeNs origin_ns, bool seen_spinning) {
+    const TimeNs delay = now_ns > origin_ns ? now_ns - origin_ns : 0;
+    if (!have_delay_) {
+      delay_ns_ = delay;
+      have_delay_ = true;
+    } else if (seen_spinning) {
+      delay_ns_ += (delay - delay_ns_) / 8;
+    } else if (delay < delay_ns_) {
+      delay_ns_ = delay;
     }
-    // A late-seen arrival within half a period after the expected time is taken to be on
-    // schedule; anything else (seen exactly, early, or after a long pause) re-anchors.
-    const bool on_schedule =
-        !seen_spinning && expected > 0 && now_ns >= expected && now_ns - expected < period_ns_ / 2;
-    last_arrival_ns_ = on_schedule ? expected : now_ns;
+    if (last_origin_ns_ > 0 && origin_ns > last_origin_ns_) {
+      const TimeNs gap = origin_ns - last_origin_ns_;
+      if (period_ns_ == 0)
+        period_ns_ = gap;
+      else if (gap <= 2 * period_ns_)
+        period_ns_ += (gap - period_ns_) / 8;
+    }
+    if (origin_ns > last_origin_ns_) last_origin_ns_ = origin_ns;
   }
 
   TimeNs period_ns() const { return period_ns_; }
+  TimeNs delay_ns() const { return delay_ns_; }
   // 0 while no period is known.
-  TimeNs expected_ns() const { return period_ns_ > 0 ? last_arrival_ns_ + period_ns_ : 0; }
+  TimeNs expected_ns() const {
+    return period_ns_ > 0 ? last_origin_ns_ + period_ns_ + delay_ns_ : 0;
+  }
 
   Plan plan(TimeNs now_ns, TimeNs window_ns) const {
-    const TimeNs expected = expected_ns();
+    TimeNs expected = expected_ns();
     if (expected == 0) return {0, window_ns};
+    if (now_ns > expected + window_ns / 4) {
+      // A few frames were lost: aim at the next tick still ahead. A longer silence (the
+      // source paused or ended): stop spinning and sleep until notified.
+      if (now_ns - expected > kMaxMissedPeriods * period_ns_) return {0, 0};
+      expected += ((now_ns - expected) / period_ns_ + 1) * period_ns_;
+    }
     const TimeNs spin_from = expected - window_ns * 3 / 4;
     const TimeNs spin_until = expected + window_ns / 4;
     if (now_ns < spin_from) return {spin_from, spin_until - spin_from};
-    if (now_ns < spin_until) return {0, spin_until - now_ns};
-    return {0, 0};  // the window passed without work: sleep until notified
+    return {0, spin_until - now_ns};
   }
 
  private:
-  TimeNs last_arrival_ns_ = 0;
+  TimeNs last_origin_ns_ = 0;
   TimeNs period_ns_ = 0;
+  TimeNs delay_ns_ = 0;
+  bool have_delay_ = false;
 };
 
 }  // namespace alight::engine
