@@ -3,6 +3,8 @@
 // isolate the geometry from the network.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include <filesystem>
 
 #include "alight/drivers/dataset.hpp"
@@ -114,6 +116,25 @@ TEST(LandingPipeline, DeterministicReplayFindsASafeSite) {
   EXPECT_EQ(threaded.score.fp, 0);
   ASSERT_TRUE(threaded.site.found);
   EXPECT_GT(threaded.site.j_un_m, 0.2);
+
+  // sites.csv (written by the last replay): one row per published site, the last one is the
+  // final site, and the ground truth finds no false-safe cell in any of them.
+  std::ifstream sites(::testing::TempDir() + "/alight_landing_out/sites.csv");
+  ASSERT_TRUE(sites.good());
+  std::string line, last;
+  ASSERT_TRUE(std::getline(sites, line));
+  EXPECT_EQ(line.rfind("stamp_ns,x_m,y_m,", 0), 0u) << line;
+  int rows = 0;
+  while (std::getline(sites, line)) {
+    ++rows;
+    last = line;
+    EXPECT_EQ(line.substr(line.rfind(',') + 1), "0") << line;
+  }
+  EXPECT_GT(rows, 0);
+  char centre[64];
+  std::snprintf(centre, sizeof(centre), ",%.3f,%.3f,", threaded.site.position_W.x(),
+                threaded.site.position_W.y());
+  EXPECT_NE(last.find(centre), std::string::npos) << last << " vs " << centre;
 }
 
 }  // namespace
