@@ -3,6 +3,8 @@
 //
 //   Throughput  the benchmark thread (core 0) pushes batches of kBatchItems ints, a consumer
 //               thread (core 1) pops them; items_per_second counts transferred ints.
+//   Transfer    the classic harness: fresh queue and threads, N ints pushed with a busy retry
+//               and busy-popped, the whole transfer timed (manual time).
 //   Latency     ping-pong: one int goes out through queue A and comes back through queue B;
 //               the time per iteration is one round trip (two one-way hand-offs).
 //
@@ -17,6 +19,7 @@
 #include <atomic>
 #include <boost/lockfree/policies.hpp>
 #include <boost/lockfree/spsc_queue.hpp>
+#include <chrono>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -166,6 +169,60 @@ void BM_Throughput(benchmark::State& state) {
   state.SetLabel(pin.pinned() && consumer_pinned ? "pinned 0,1" : "unpinned");
 }
 
+// The classic two-thread transfer (the harness SPSC ring benchmarks usually quote): for each
+// iteration a fresh queue and a fresh consumer thread; the producer pushes kTransferItems ints
+// with a busy retry, the consumer busy-pops them and checks their order, and the time from the
+// first push to the consumer's last pop is the iteration's (manual) time. Unlike BM_Throughput
+// nothing is shared between iterations (no warm queue, no batch hand-shake).
+constexpr std::int64_t kTransferItems = 1 << 22;
+
+template <typename Queue>
+void BM_ClassicTransfer(benchmark::State& state) {
+  const auto capacity = static_cast<std::size_t>(state.range(0));
+  bool all_pinned = true;
+  for (auto _ : state) {
+    auto queue_owner = std::make_unique<Queue>(capacity);
+    Queue* queue = queue_owner.get();
+    auto go = std::make_unique<SharedFlag>();
+    auto done_ns = std::make_unique<SharedFlag>();
+    std::atomic<bool> consumer_pinned{false};
+    std::atomic<bool> started{false};
+    std::thread consumer(
+        [queue, go = go.get(), done_ns = done_ns.get(), &consumer_pinned, &started] {
+          consumer_pinned = pin_this_thread(kConsumerCore);
+          started.store(true, std::memory_order_release);
+          while (go->value.load(std::memory_order_acquire) == 0) {
+          }
+          std::int64_t wrong = 0;
+          int value = 0;
+          for (std::int64_t i = 0; i < kTransferItems; ++i) {
+            while (!queue->pop(value)) {
+            }
+            wrong += value != static_cast<int>(i);
+          }
+          const auto end = std::chrono::steady_clock::now().time_since_epoch();
+          done_ns->value.store(wrong != 0 ? -1 : std::chrono::nanoseconds(end).count(),
+                               std::memory_order_release);
+        });
+    ScopedPin pin(kProducerCore);
+    wait_until_started(started);
+    all_pinned = all_pinned && pin.pinned() && consumer_pinned;
+    const auto start = std::chrono::steady_clock::now().time_since_epoch();
+    go->value.store(1, std::memory_order_release);
+    for (std::int64_t i = 0; i < kTransferItems; ++i) {
+      while (!queue->push(static_cast<int>(i))) {
+      }
+    }
+    consumer.join();
+    const std::int64_t end_ns = done_ns->value.load(std::memory_order_acquire);
+    if (end_ns < 0) state.SkipWithError("the consumer saw elements out of order");
+    state.SetIterationTime(static_cast<double>(end_ns - std::chrono::nanoseconds(start).count()) *
+                           1e-9);
+  }
+  state.SetItemsProcessed(state.iterations() * kTransferItems);
+  state.SetLabel(all_pinned ? "pinned 0,1" : "unpinned");
+}
+
 template <typename Queue>
 void BM_RoundTrip(benchmark::State& state) {
   const auto capacity = static_cast<std::size_t>(state.range(0));
@@ -242,6 +299,8 @@ BENCHMARK_TEMPLATE(BM_Throughput, AlightQueue)->Arg(1024)->Arg(65536)->UseRealTi
 BENCHMARK_TEMPLATE(BM_Throughput, BoostQueue)->Arg(1024)->Arg(65536)->UseRealTime();
 BENCHMARK_TEMPLATE(BM_Throughput, BoostFixedQueue<1024>)->Arg(1024)->UseRealTime();
 BENCHMARK_TEMPLATE(BM_Throughput, BoostFixedQueue<65536>)->Arg(65536)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_ClassicTransfer, AlightQueue)->Arg(1024)->Arg(65536)->UseManualTime();
+BENCHMARK_TEMPLATE(BM_ClassicTransfer, BoostQueue)->Arg(1024)->Arg(65536)->UseManualTime();
 BENCHMARK_TEMPLATE(BM_RoundTrip, AlightQueue)->Arg(1024)->UseRealTime();
 BENCHMARK_TEMPLATE(BM_RoundTrip, BoostQueue)->Arg(1024)->UseRealTime();
 
