@@ -1,5 +1,7 @@
 #include "alight/stages/geometry_stages.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 
 namespace alight::stages {
@@ -71,7 +73,10 @@ void PlanesStage::declare(ParamTable<Config>& t) {
   t.add("max_slope_deg", &Config::max_slope_deg, "deg", "steepest landable plane", 0, 90);
   t.add("distance_threshold_m", &Config::distance_threshold_m, "m",
         "roughness: farthest a safe point may lie from its plane", 1e-4, 10);
-  t.add("max_planes", &Config::max_planes, "planes", "planes extracted per frame", 1, 64);
+  t.add("max_planes", &Config::max_planes, "planes", "planes extracted per frame", 1,
+        static_cast<double>(kMaxPlanes));
+  t.add("min_plane_extent_m", &Config::min_plane_extent_m, "m",
+        "a landable plane's inliers span at least this along x and y in W", 0, 100);
   t.add("min_inliers", &Config::min_inliers, "points", "smallest plane kept", 3, 1e6);
   t.add("max_iterations", &Config::max_iterations, "", "RANSAC hypotheses per plane", 1, 1e6);
   t.add("seed", &Config::seed, "", "RANSAC seed (reproducible results)", 0, 9e18);
@@ -105,8 +110,15 @@ Status PlanesStage::start(engine::StartContext& sc) {
 Status PlanesStage::process(engine::Context&) {
   auto e = evidence.acquire();
   if (!e) return Status(StatusCode::kResourceExhausted, "planes: pool exhausted");
-  const Cloud& s = safe.get();
-  const Cloud& u = unsafe.get();
+  ALIGHT_RETURN_IF_ERROR(classify(safe.get(), unsafe.get(), &*e));
+  evidence.publish(std::move(e));
+  return Status::ok();
+}
+
+Status PlanesStage::classify(const Cloud& s, const Cloud& u, Evidence* e) {
+  if (e->z_safe.size() < kMaxCloudPoints || e->xy_safe.size() < 2 * kMaxCloudPoints ||
+      e->xy_unsafe.size() < 2 * kMaxCloudPoints)
+    return Status(StatusCode::kInvalidArgument, "planes: evidence arrays below capacity");
   const Eigen::Matrix4d T_W_S = (s.pose.T_W_B * T_B_S_).matrix();
   const Eigen::Matrix3f R = T_W_S.topLeftCorner<3, 3>().cast<float>();
   const Eigen::Vector3d t =
@@ -129,15 +141,39 @@ Status PlanesStage::process(engine::Context&) {
   world_.height = 1;
   ALIGHT_RETURN_IF_ERROR(ransac_.run(world_));
 
+  // A plane is landable if it is level enough and its inliers span at least
+  // min_plane_extent_m along both world axes: a smaller one (a box top, a step) cannot hold
+  // the landing patch, and calling its points safe would put safe cells next to a drop.
   const auto& assignment = ransac_.assignment();
+  const auto& planes = ransac_.planes();
+  const std::size_t np = std::min<std::size_t>(planes.size(), kMaxPlanes);
+  std::array<float, kMaxPlanes> x0, x1, y0, y1;
+  x0.fill(INFINITY);
+  y0.fill(INFINITY);
+  x1.fill(-INFINITY);
+  y1.fill(-INFINITY);
+  for (std::size_t i = 0; i < n && i < assignment.size(); ++i) {
+    const std::int32_t p = assignment[i];
+    if (p < 0 || static_cast<std::size_t>(p) >= np) continue;
+    x0[p] = std::min(x0[p], world_.x[i]);
+    x1[p] = std::max(x1[p], world_.x[i]);
+    y0[p] = std::min(y0[p], world_.y[i]);
+    y1[p] = std::max(y1[p], world_.y[i]);
+  }
   const double max_slope = config_.max_slope_deg * M_PI / 180.0;
-  std::int32_t ns = 0, nu = 0;
+  const float min_extent = static_cast<float>(config_.min_plane_extent_m);
+  std::array<bool, kMaxPlanes> landable{};
   int accepted = 0, rejected = 0;
-  for (const auto& pl : ransac_.planes()) (pl.slope_rad <= max_slope ? accepted : rejected)++;
+  for (std::size_t p = 0; p < np; ++p) {
+    landable[p] = planes[p].slope_rad <= max_slope && x1[p] - x0[p] >= min_extent &&
+                  y1[p] - y0[p] >= min_extent;
+    (landable[p] ? accepted : rejected)++;
+  }
+  std::int32_t ns = 0, nu = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (!std::isfinite(world_.x[i])) continue;
     const std::int32_t p = i < assignment.size() ? assignment[i] : -1;
-    const bool ok = p >= 0 && ransac_.planes()[p].slope_rad <= max_slope;
+    const bool ok = p >= 0 && static_cast<std::size_t>(p) < np && landable[p];
     const double x = world_.x[i] + origin.x(), y = world_.y[i] + origin.y();
     if (ok) {
       e->xy_safe[2 * ns] = static_cast<float>(x);
@@ -165,7 +201,6 @@ Status PlanesStage::process(engine::Context&) {
   e->planes_accepted = accepted;
   e->planes_rejected = rejected;
   e->pose = s.pose;
-  evidence.publish(std::move(e));
   return Status::ok();
 }
 

@@ -92,19 +92,23 @@ class MlsStage final : public CloudFilterStage<kernels::MovingLeastSquares> {
   Status process(engine::Context& ctx) override;
 };
 
-// planes — moves the points into the world frame (T_W_B · T_B_S) and extracts planes
-// within max_slope_deg of horizontal. A safe point is an inlier (within
-// distance_threshold_m) of such a plane; every other point, and every unsafe-class point,
-// becomes unsafe evidence.
+// planes — moves the points into the world frame (T_W_B · T_B_S) and extracts planes. A
+// plane is landable if it lies within max_slope_deg of horizontal and its inliers span at
+// least min_plane_extent_m along both world axes (default 0.5 m, the paper's patch side:
+// a box top or a step smaller than the patch cannot hold the drone). A safe point is an
+// inlier (within distance_threshold_m) of a landable plane; every other point, and every
+// unsafe-class point, becomes unsafe evidence.
 //   inputs:  safe (Cloud in S), unsafe (Cloud in S)
 //   outputs: evidence (Evidence in W)
-//   params:  max_slope_deg (15), distance_threshold_m (0.05), max_planes (3),
-//            min_inliers (10), max_iterations (200), seed
+//   params:  max_slope_deg (15), distance_threshold_m (0.05), min_plane_extent_m (0.5),
+//            max_planes (3, at most 64), min_inliers (10), max_iterations (200), seed
 class PlanesStage final : public engine::Stage {
  public:
+  static constexpr std::size_t kMaxPlanes = 64;
   struct Config {
     double max_slope_deg = 15.0;
     double distance_threshold_m = 0.05;
+    double min_plane_extent_m = 0.5;
     int max_planes = 3;
     int min_inliers = 10;
     int max_iterations = 200;
@@ -117,6 +121,11 @@ class PlanesStage final : public engine::Stage {
   engine::Input<Cloud> safe{this, "safe"};
   engine::Input<Cloud> unsafe{this, "unsafe"};
   engine::Output<Evidence> evidence{this, "evidence"};
+
+  // The stage's decision for one frame, without the graph (process() calls it; tests too):
+  // fills *e, whose arrays must hold kMaxCloudPoints points (the pool's slot size). Uses
+  // T_B_S from start(), or identity before it.
+  Status classify(const Cloud& s, const Cloud& u, Evidence* e);
 
  private:
   Config config_;
