@@ -3,8 +3,9 @@
 // RANSAC 0.005 m / 1000 iterations. Each library's kernel gets its own previous kernel's output.
 //
 //   bench_pcl_reference --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
-//   bench_pcl_reference --chain-once=pcl      # one chain, then prints peak RSS (own process)
-//   bench_pcl_reference --chain-once=alight
+//   bench_pcl_reference --chain-once=pcl      # one chain, then prints peak RSS (this binary
+//   bench_pcl_reference --chain-once=alight   # links both libraries: see pcl_chain_peak.cpp
+//                                             # and alight_chain_peak.cpp for separate ones)
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
