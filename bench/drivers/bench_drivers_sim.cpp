@@ -22,12 +22,15 @@ Scenario load(const char* name) {
   return s;
 }
 
+// Arg 1 (ref:1) renders with the reference caster (a full hierarchical march per pixel, the
+// renderer before the per-tile height bounds), as the anchor for the speed-up.
 void render_bench(benchmark::State& state, const Scenario& s) {
   std::unique_ptr<Simulator> sim;
   if (!Simulator::create(s, &sim)) {
     state.SkipWithError("cannot create the simulator");
     return;
   }
+  sim->set_reference_caster(state.range(0) != 0);
   Frame f;
   std::size_t i = 0;
   for (auto _ : state) {
@@ -42,22 +45,25 @@ void render_bench(benchmark::State& state, const Scenario& s) {
 void BM_RenderHallDown(benchmark::State& state) {
   render_bench(state, load("hall_high_density_low.yaml"));
 }
-BENCHMARK(BM_RenderHallDown)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderHallDown)->ArgName("ref")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 void BM_RenderHallMedium(benchmark::State& state) {
   render_bench(state, load("hall_medium_density_medium_1.yaml"));
 }
-BENCHMARK(BM_RenderHallMedium)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderHallMedium)->ArgName("ref")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 void BM_RenderOutdoorTilted45(benchmark::State& state) {
   render_bench(state, load("outdoor_field.yaml"));
 }
-BENCHMARK(BM_RenderOutdoorTilted45)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderOutdoorTilted45)->ArgName("ref")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 void BM_RenderRandom(benchmark::State& state) {
-  render_bench(state, random_scenario(static_cast<std::uint64_t>(state.range(0))));
+  render_bench(state, random_scenario(static_cast<std::uint64_t>(state.range(1))));
 }
-BENCHMARK(BM_RenderRandom)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderRandom)
+    ->ArgNames({"ref", "seed"})
+    ->ArgsProduct({{0, 1}, {1, 2}})
+    ->Unit(benchmark::kMillisecond);
 
 void BM_CreateHall(benchmark::State& state) {
   const Scenario s = load("hall_high_density_low.yaml");

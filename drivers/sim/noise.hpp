@@ -17,10 +17,22 @@ constexpr std::uint64_t mix64(std::uint64_t z) {
   return z ^ (z >> 31);
 }
 
+constexpr std::uint32_t kHashX = 0x8da6b343u, kHashY = 0xd8163841u, kHashSeed = 0xcb1ab31fu;
+
+// The finaliser of hash2, applied to the combined lattice key.
+inline std::uint32_t hash_finalise(std::uint32_t h) {
+  h ^= h >> 16;
+  h *= 0x7feb352du;
+  h ^= h >> 15;
+  h *= 0x846ca68bu;
+  h ^= h >> 16;
+  return h;
+}
+
 // A fast 32-bit hash of a 2D lattice point and a seed (lowbias32-style mixing).
 inline std::uint32_t hash2(std::int32_t x, std::int32_t y, std::uint32_t seed) {
-  std::uint32_t h = static_cast<std::uint32_t>(x) * 0x8da6b343u ^
-                    static_cast<std::uint32_t>(y) * 0xd8163841u ^ seed * 0xcb1ab31fu;
+  std::uint32_t h = static_cast<std::uint32_t>(x) * kHashX ^
+                    static_cast<std::uint32_t>(y) * kHashY ^ seed * kHashSeed;
   h ^= h >> 16;
   h *= 0x7feb352du;
   h ^= h >> 15;
@@ -65,10 +77,14 @@ inline float value_noise(float x, float y, std::uint32_t seed) {
   fx = fx * fx * (3.0f - 2.0f * fx);
   fy = fy * fy * (3.0f - 2.0f * fy);
   constexpr float kScale = 1.0f / 16777216.0f;
-  const float v00 = static_cast<float>(hash2(ix, iy, seed) >> 8) * kScale;
-  const float v10 = static_cast<float>(hash2(ix + 1, iy, seed) >> 8) * kScale;
-  const float v01 = static_cast<float>(hash2(ix, iy + 1, seed) >> 8) * kScale;
-  const float v11 = static_cast<float>(hash2(ix + 1, iy + 1, seed) >> 8) * kScale;
+  // hash2 of the four corners, sharing the lattice products ((i + 1) * K = i * K + K mod 2^32).
+  const std::uint32_t hx0 = static_cast<std::uint32_t>(ix) * kHashX, hx1 = hx0 + kHashX;
+  const std::uint32_t hy0 = static_cast<std::uint32_t>(iy) * kHashY, hy1 = hy0 + kHashY;
+  const std::uint32_t hs = seed * kHashSeed;
+  const float v00 = static_cast<float>(hash_finalise(hx0 ^ hy0 ^ hs) >> 8) * kScale;
+  const float v10 = static_cast<float>(hash_finalise(hx1 ^ hy0 ^ hs) >> 8) * kScale;
+  const float v01 = static_cast<float>(hash_finalise(hx0 ^ hy1 ^ hs) >> 8) * kScale;
+  const float v11 = static_cast<float>(hash_finalise(hx1 ^ hy1 ^ hs) >> 8) * kScale;
   const float a = v00 + (v10 - v00) * fx;
   const float b = v01 + (v11 - v01) * fx;
   return a + (b - a) * fy;

@@ -2,6 +2,11 @@
 // passes above, then a fine DDA over cells with a sign test of (ray z - bilinear height) at
 // each cell boundary. The crossing is found by linear interpolation, which is exact on
 // planes. Float arithmetic only (+ - * /), so results are bit-identical across x86-64.
+// The march starts where the ray comes down to z_top, a bound on the heights under the ray's
+// pixel tile (tile_top): for most rays that is just above the surface they hit, so a plain
+// cell march (cast_short) finds the hit in a few cells; rays that need more than kShortCells
+// cells go through the hierarchy. Both find the first crossing after the start: the hierarchy
+// only skips cells whose maximum lies below the ray.
 #include <algorithm>
 
 #include "world.hpp"
@@ -44,7 +49,158 @@ struct Axis {
 
 }  // namespace
 
-bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, Hit* hit) const {
+float World::max_height_in_box(float gx0, float gy0, float gx1, float gy1) const {
+  const int ncx = nx_ - 1, ncy = ny_ - 1;
+  if (!(gx1 >= 0.f && gy1 >= 0.f && gx0 <= static_cast<float>(ncx) &&
+        gy0 <= static_cast<float>(ncy)))
+    return -1e30f;  // outside the map (or NaN)
+  const int i0 = std::clamp(floor_int(gx0), 0, ncx - 1),
+            i1 = std::clamp(floor_int(gx1), 0, ncx - 1);
+  const int j0 = std::clamp(floor_int(gy0), 0, ncy - 1),
+            j1 = std::clamp(floor_int(gy1), 0, ncy - 1);
+  float m = -1e30f;
+  const int qi0 = i0 / kQuad, qi1 = i1 / kQuad, qj0 = j0 / kQuad, qj1 = j1 / kQuad;
+  if ((qi1 - qi0 + 1) * (qj1 - qj0 + 1) <= 64) {
+    for (int j = qj0; j <= qj1; ++j) {
+      const float* row = &quad_max_[static_cast<std::size_t>(j) * qnx_];
+      for (int i = qi0; i <= qi1; ++i) m = std::max(m, row[i]);
+    }
+    return m;
+  }
+  for (int j = j0 / kBlock; j <= j1 / kBlock; ++j) {
+    const float* row = &block_max_[static_cast<std::size_t>(j) * bnx_];
+    for (int i = i0 / kBlock; i <= i1 / kBlock; ++i) m = std::max(m, row[i]);
+  }
+  return m;
+}
+
+float World::tile_top(const float o[3], const float corner_dirs[4][3]) const {
+  // Cells of horizontal travel per metre of descent, at most, over the tile's rays.
+  float run = 0.f, inv_dz[4];
+  for (int k = 0; k < 4; ++k) {
+    const float* d = corner_dirs[k];
+    if (!(d[2] < 0.f)) return zmax_;
+    inv_dz[k] = 1.f / d[2];
+    const float ax = d[0] < 0.f ? -d[0] : d[0], ay = d[1] < 0.f ? -d[1] : d[1];
+    run = std::max(run, (ax + ay) / -d[2]);
+  }
+  run *= inv_cell_;
+  const float zlo = zmin_ - 1e-3f;
+  // Slices of the descent about kSliceCells cells long (at most kMaxSlices of them).
+  float slice_m = zmax_ + 1e-3f - zlo;
+  if (run * slice_m > static_cast<float>(kSliceCells))
+    slice_m = std::max(static_cast<float>(kSliceCells) / run, slice_m / kMaxSlices);
+  float z_b = std::min(zmax_ + 1e-3f, o[2]);
+  if (z_b <= zlo) return zmax_;  // camera below the map's lowest point: no bound
+  while (z_b > zlo) {
+    const float z_a = std::max(zlo, z_b - slice_m);
+    float bx0 = kInf, by0 = kInf, bx1 = -kInf, by1 = -kInf;
+    for (int k = 0; k < 4; ++k) {
+      const float* d = corner_dirs[k];
+      for (const float z : {z_a, z_b}) {
+        const float t = std::max(0.f, (z - o[2]) * inv_dz[k]);
+        const float gx = (o[0] + t * d[0] - x0f_) * inv_cell_;
+        const float gy = (o[1] + t * d[1] - y0f_) * inv_cell_;
+        bx0 = std::min(bx0, gx);
+        bx1 = std::max(bx1, gx);
+        by0 = std::min(by0, gy);
+        by1 = std::max(by1, gy);
+      }
+    }
+    // One cell of margin covers the rounding of the corner rays against the pixels' own.
+    const float h = max_height_in_box(bx0 - 1.f, by0 - 1.f, bx1 + 1.f, by1 + 1.f);
+    if (h >= z_a) return std::min(h, z_b);  // the first slice where a ray may meet the map
+    z_b = z_a;
+  }
+  return -1e30f;  // every slice passes above the heights under it: no ray hits the map
+}
+
+bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
+                 Hit* hit) const {
+  if (z_top < zmin_) return false;  // tile_top: the rays' footprint misses the map
+  if (dz < 0.f) {
+    const int r = cast_short(ox, oy, oz, dx, dy, dz, z_top, hit);
+    if (r >= 0) return r != 0;
+  }
+  return cast_hierarchical(ox, oy, oz, dx, dy, dz, z_top, hit);
+}
+
+int World::cast_short(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
+                      Hit* hit) const {
+  const float gx = (ox - x0f_) * inv_cell_, gy = (oy - y0f_) * inv_cell_;
+  const float gdx = dx * inv_cell_, gdy = dy * inv_cell_;
+  const float inv_gdx = gdx != 0.f ? 1.f / gdx : kInf;
+  const float inv_gdy = gdy != 0.f ? 1.f / gdy : kInf;
+  const float inv_dz = 1.f / dz;
+  float t0 = std::max(1e-4f, (std::min(z_top, zmax_) + 1e-3f - oz) * inv_dz);
+  float t1 = (zmin_ - 1e-3f - oz) * inv_dz;
+  auto slab = [&](float o, float d, float inv_d, float hi) {
+    if (d == 0.f) return o >= 0.f && o <= hi;
+    float ta = -o * inv_d, tb = (hi - o) * inv_d;
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    return t0 <= t1;
+  };
+  const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
+  if (!slab(gx, gdx, inv_gdx, static_cast<float>(ncx)) ||
+      !slab(gy, gdy, inv_gdy, static_cast<float>(ncy)))
+    return 0;
+  int i = std::clamp(floor_int(gx + t0 * gdx), 0, ncx - 1);
+  int j = std::clamp(floor_int(gy + t0 * gdy), 0, ncy - 1);
+  Axis ax, ay;
+  ax.init(gx, gdx, inv_gdx, t0, i);
+  ay.init(gy, gdy, inv_gdy, t0, j);
+  float sa = t0, fa = 0.f;
+  bool have_fa = false;
+  for (int step = 0; step < kShortCells; ++step) {
+    const float sb = std::min(std::min(ax.t_next, ay.t_next), t1);
+    const float cmax = cell_max_[static_cast<std::size_t>(j) * ncx + i];
+    const float zsa = oz + sa * dz, zsb = oz + sb * dz;
+    if (zsb <= cmax) {  // descending: zsb is the lower end
+      const float* h0 = &h_[static_cast<std::size_t>(j) * nx_ + i];
+      const float* h1 = h0 + nx_;
+      const float h00 = h0[0], h10 = h0[1], h01 = h1[0], h11 = h1[1];
+      const float fi = static_cast<float>(i), fj = static_cast<float>(j);
+      auto f_at = [&](float s, float z) {
+        const float u = clamp01(gx + s * gdx - fi), v = clamp01(gy + s * gdy - fj);
+        const float a = h00 + (h10 - h00) * u, b = h01 + (h11 - h01) * u;
+        return z - (a + (b - a) * v);
+      };
+      if (!have_fa) fa = f_at(sa, zsa);
+      const float fb = f_at(sb, zsb);
+      if (fa <= 0.f || fb <= 0.f) {
+        const float w = fa <= 0.f ? 0.f : fa / (fa - fb);
+        const float t = sa + (sb - sa) * w;
+        hit->t = t;
+        hit->x = ox + t * dx;
+        hit->y = oy + t * dy;
+        hit->z = oz + t * dz;
+        hit->i = i;
+        hit->j = j;
+        hit->fx = clamp01(gx + t * gdx - fi);
+        hit->fy = clamp01(gy + t * gdy - fj);
+        return 1;
+      }
+      fa = fb;
+      have_fa = true;
+    } else {
+      have_fa = false;
+    }
+    if (sb >= t1) return 0;
+    const bool step_x = ax.t_next <= ay.t_next;
+    i += step_x ? ax.step : 0;
+    j += step_x ? 0 : ay.step;
+    ax.t_next += step_x ? ax.t_delta : 0.f;
+    ay.t_next += step_x ? 0.f : ay.t_delta;
+    if (i < 0 || i >= ncx || j < 0 || j >= ncy) return 0;
+    sa = sb;
+  }
+  return -1;  // a long march: the hierarchical caster skips the empty blocks
+}
+
+bool World::cast_hierarchical(float ox, float oy, float oz, float dx, float dy, float dz,
+                              float z_top, Hit* hit) const {
   const float gx = (ox - x0f_) * inv_cell_, gy = (oy - y0f_) * inv_cell_;
   const float gdx = dx * inv_cell_, gdy = dy * inv_cell_;
   const float inv_gdx = gdx != 0.f ? 1.f / gdx : kInf;
@@ -61,7 +217,8 @@ bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, Hit
   };
   const float gmax_x = static_cast<float>(nx_ - 1), gmax_y = static_cast<float>(ny_ - 1);
   if (!slab(gx, gdx, inv_gdx, 0.f, gmax_x) || !slab(gy, gdy, inv_gdy, 0.f, gmax_y) ||
-      !slab(oz, dz, inv_dz, zmin_ - 1e-3f, zmax_ + 1e-3f))  // margins absorb rounding
+      !slab(oz, dz, inv_dz, zmin_ - 1e-3f,
+            std::min(z_top, zmax_) + 1e-3f))  // margins absorb rounding
     return false;
 
   const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells

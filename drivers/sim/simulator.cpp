@@ -2,6 +2,7 @@
 #include "alight/drivers/simulator.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <opencv2/core.hpp>
 
@@ -317,7 +318,30 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
     const PinholeCamera& pc = cam == 2 ? c.rgb : c.left;
     const float* ray = cam == 2 ? rays_rgb_.data() : rays_left_.data();
     const std::uint32_t nseed = frame_seed + 7919u * static_cast<std::uint32_t>(cam);
+    const float* const ray_table = ray;
+    auto world_dir = [&](int u, int v, float* d) {
+      const float* r = ray_table + 2 * (static_cast<std::size_t>(v) * pc.width + u);
+      d[0] = cp.R[0] * r[0] + cp.R[1] * r[1] + cp.R[2];
+      d[1] = cp.R[3] * r[0] + cp.R[4] * r[1] + cp.R[5];
+      d[2] = cp.R[6] * r[0] + cp.R[7] * r[1] + cp.R[8];
+    };
+    // Per kTile x kTile pixel tile: a bound on the heights its rays can hit (World::tile_top).
+    constexpr int kTile = 8;
+    std::array<float, 8192 / kTile + 1> tile_tops;
     for (int v = 0; v < pc.height; ++v) {
+      if (v % kTile == 0 && !reference_caster_) {
+        const int v1 = std::min(v + kTile, pc.height) - 1;
+        for (int u0 = 0; u0 < pc.width; u0 += kTile) {
+          const int u1 = std::min(u0 + kTile, pc.width) - 1;
+          float corners[4][3];
+          world_dir(u0, v, corners[0]);
+          world_dir(u1, v, corners[1]);
+          world_dir(u0, v1, corners[2]);
+          world_dir(u1, v1, corners[3]);
+          tile_tops[u0 / kTile] = w.tile_top(cp.o, corners);
+        }
+      }
+      const float* row_tops = tile_tops.data();
       std::uint8_t* grey_row = cam == 0 ? out.left.ptr<std::uint8_t>(v)
                                         : (cam == 1 ? out.right.ptr<std::uint8_t>(v) : nullptr);
       float* depth_row = cam == 0 ? out.depth.ptr<float>(v) : nullptr;
@@ -332,7 +356,11 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
         float t = 0.f, grey = 0.f, rgb[3] = {0.f, 0.f, 0.f};
         SemanticClass cls = SemanticClass::kUnknown;
         const float noise = sensor_noise(u, v, nseed, noise_amp);
-        if (w.cast(cp.o[0], cp.o[1], cp.o[2], dx, dy, dz, &hit)) {
+        const bool hit_map =
+            reference_caster_
+                ? w.cast_reference(cp.o[0], cp.o[1], cp.o[2], dx, dy, dz, &hit)
+                : w.cast(cp.o[0], cp.o[1], cp.o[2], dx, dy, dz, row_tops[u / kTile], &hit);
+        if (hit_map) {
           t = hit.t;
           const float d = detail(hit, tex_seed);
           if (cam == 2) {

@@ -437,6 +437,14 @@ Status World::build(const Scenario& s) {
       float& m = super_max_[static_cast<std::size_t>(j / kSuper) * snx_ + i / kSuper];
       m = std::max(m, block_max_[static_cast<std::size_t>(j) * bnx_ + i]);
     }
+  qnx_ = (nx_ - 2) / kQuad + 1;
+  qny_ = (ny_ - 2) / kQuad + 1;
+  quad_max_.assign(static_cast<std::size_t>(qnx_) * qny_, -1e30f);
+  for (int j = 0; j + 1 < ny_; ++j)
+    for (int i = 0; i + 1 < nx_; ++i) {
+      float& m = quad_max_[static_cast<std::size_t>(j / kQuad) * qnx_ + i / kQuad];
+      m = std::max(m, cell_max_[static_cast<std::size_t>(j) * (nx_ - 1) + i]);
+    }
   return Status::ok();
 }
 

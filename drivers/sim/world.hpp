@@ -4,7 +4,8 @@
 // Vertex (i, j) sits at world (x0 + i * cell, y0 + j * cell). Heights between vertices are
 // bilinear, so planes (floors, ramps) are represented exactly. A coarse grid of 16 x 16 cells
 // holds the maximum height of each block, and a grid of 8 x 8 blocks the maximum of those,
-// so that rays skip empty space.
+// so that rays skip empty space. A grid of 4 x 4 cells bounds the heights under a pixel tile's
+// footprint (tile_top), so that a tile's rays start marching just above what they can hit.
 #pragma once
 
 #include <cstdint>
@@ -32,11 +33,32 @@ class World {
  public:
   static constexpr int kBlock = 16;  // cells per block side
   static constexpr int kSuper = 8;   // blocks per super-block side
+  static constexpr int kQuad = 4;    // cells per quad side (footprint bounds)
 
   Status build(const Scenario& scenario);
 
-  // Casts o + t d (t > 0) against the height map. Returns false on a miss.
-  bool cast(float ox, float oy, float oz, float dx, float dy, float dz, Hit* hit) const;
+  // Casts o + t d (t > 0) against the height map. Returns false on a miss. z_top is an upper
+  // bound on the heights the ray can meet (tile_top(); zmax() when unknown): the march starts
+  // where the ray comes down to it.
+  bool cast(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
+            Hit* hit) const;
+  // The plain hierarchical march from the top of the map: the reference cast() must agree with.
+  bool cast_reference(float ox, float oy, float oz, float dx, float dy, float dz, Hit* hit) const {
+    return cast_hierarchical(ox, oy, oz, dx, dy, dz, zmax_, hit);
+  }
+  // An upper bound on the height at which any ray o + t d (t > 0), d in the cone spanned by the
+  // four corner directions, can first meet the map: the descent is cut into horizontal slices
+  // (about kSliceCells cells of travel each) and the first slice whose footprint holds a height
+  // at or above the slice's bottom gives min(that height, slice top). Below zmin() when no ray
+  // can hit; zmax() when a corner does not point down. Exact, not a heuristic: a slice's
+  // footprint is the convex hull of the corner rays at its two heights plus a one-cell margin,
+  // and the quad / block maxima bound every bilinear height inside.
+  float tile_top(const float o[3], const float corner_dirs[4][3]) const;
+  // Maximum height of the cells that meet [gx0, gx1] x [gy0, gy1] (grid coordinates: vertex units
+  // from x0, y0); below zmin() when the box is outside the map.
+  float max_height_in_box(float gx0, float gy0, float gx1, float gy1) const;
+  float zmin() const { return zmin_; }
+  float zmax() const { return zmax_; }
   // Fill the hit's label vertex and its grey (or RGB) colour, for a hit found by cast().
   void shade_grey(Hit* hit) const;
   void shade_rgb(Hit* hit) const;
@@ -54,7 +76,15 @@ class World {
   const std::vector<Obstacle>& obstacles() const { return obstacles_; }
 
  private:
+  static constexpr int kShortCells = 24;  // cells cast_short marches before giving up
+  static constexpr int kSliceCells = 8;   // horizontal length of a tile_top slice, cells
+  static constexpr int kMaxSlices = 64;
   int index(int i, int j) const { return j * nx_ + i; }
+  // Plain cell march for descending rays: 1 hit, 0 miss, -1 gave up after kShortCells cells.
+  int cast_short(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
+                 Hit* hit) const;
+  bool cast_hierarchical(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
+                         Hit* hit) const;
   void rasterize_obstacle(const Obstacle& o, int object_id);
   void expand_generators(const Scenario& s);
   void bake_colours(const Scenario& s);
@@ -69,6 +99,8 @@ class World {
   std::vector<float> block_max_, block_min_;
   int bnx_ = 0, bny_ = 0;
   std::vector<float> super_max_;
+  std::vector<float> quad_max_;  // max height per kQuad x kQuad cells
+  int qnx_ = 0, qny_ = 0;
   int snx_ = 0, sny_ = 0;
   std::vector<std::uint8_t> cls_, flags_, palette_;
   std::vector<std::uint16_t> object_;  // 0 = terrain, else obstacle index + 1

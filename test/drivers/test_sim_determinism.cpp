@@ -13,7 +13,7 @@ namespace {
 // Golden hash of the sequence rendered below. Update it when the renderer, the world builder,
 // the trajectory or the scenario defaults change intentionally (the failure message prints
 // the new value); never to silence an unexplained change.
-constexpr std::uint64_t kGoldenSequenceHash = 0x6e11702b293db96cULL;
+constexpr std::uint64_t kGoldenSequenceHash = 0xee861ebf951337f5ULL;
 
 Scenario golden_scenario() {
   Scenario s = testing::flat_scenario(96, 72);

@@ -10,8 +10,10 @@
 //                rendered from the true pose (true_pose(i))
 // ==World== a 2.5D height map (cell_m, default 2 cm) over the scenario's extent, with a
 //   class and a colour per vertex; rays march through it with a coarse max-height grid
-//   (16x16 cells) to skip empty space. Overhangs do not exist. Outside the map: a ceiling
-//   (indoor) or sky and a far ground plane (outdoor, class background).
+//   (16x16 cells) to skip empty space, starting below an exact per-8x8-pixel-tile bound on
+//   the heights the tile's rays can meet (set_reference_caster(true): without the bounds).
+//   Overhangs do not exist. Outside the map: a ceiling (indoor) or sky and a far ground plane
+//   (outdoor, class background).
 // ==Determinism== integer hashing for all noise, own PRNG, no libm in the per-pixel path,
 //   built with -ffp-contract=off: identical bytes on any x86-64 machine.
 // ==Memory== ~10 bytes per height-map vertex (26 x 10 m at 2 cm: 6.5 MB) plus ray tables;
@@ -94,6 +96,10 @@ class Simulator {
   GroundTruthMap ground_truth(double cell_m = 0.1, double max_slope_deg = 15.0,
                               double max_roughness_m = 0.05) const;
 
+  // Tests: render with the slow reference ray caster (a full hierarchical march from the top of
+  // the map for every pixel, no tile bounds, no short march); the images must agree.
+  void set_reference_caster(bool on) { reference_caster_ = on; }
+
   // Height (m) and class of the world at (x, y); for tests and tools.
   double height_at(double x_m, double y_m) const;
   SemanticClass class_at(double x_m, double y_m) const;
@@ -108,6 +114,7 @@ class Simulator {
   std::vector<std::size_t> frame_pose_index_;  // frame -> index into truth_/odometry_
   // Per-pixel ray directions in each camera's frame, z = 1.
   std::vector<float> rays_left_, rays_rgb_;
+  bool reference_caster_ = false;
 };
 
 // Builds the rig calibration a scenario describes (also used by tools).

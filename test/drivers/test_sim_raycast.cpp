@@ -1,0 +1,103 @@
+// The fast ray caster (per-tile height bounds, short cell march) against the reference caster
+// (a full hierarchical march from the top of the map for every pixel): both must find the same
+// surface for every pixel, on shipped and random scenarios and on every camera mount.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include "alight/drivers/simulator.hpp"
+
+namespace alight::drivers {
+namespace {
+
+struct Mismatches {
+  std::size_t pixels = 0, depth = 0, labels = 0, grey = 0;
+  float max_depth_diff_m = 0.f;
+};
+
+// Compares frames rendered both ways. Where the hit cell is a plane the crossing is exact for
+// both; inside a curved or steep cell the crossing is a linear interpolation between the
+// points where the march entered and left the cell, and the two casters may enter it at
+// different points (the reference at a block's maximum height, the fast one at its tile's
+// bound), so depth may differ there by a fraction of a cell. Labels and intensities follow the
+// hit, so they may differ on those rare pixels too.
+Mismatches compare(const Scenario& s, int frames) {
+  Mismatches m;
+  std::unique_ptr<Simulator> sim;
+  EXPECT_TRUE(Simulator::create(s, &sim).is_ok()) << s.name;
+  if (!sim) return m;
+  Frame fast, ref;
+  const std::size_t step = std::max<std::size_t>(1, sim->num_frames() / frames);
+  for (std::size_t i = 0; i < sim->num_frames(); i += step) {
+    sim->set_reference_caster(false);
+    EXPECT_TRUE(sim->render(i, fast).is_ok());
+    sim->set_reference_caster(true);
+    EXPECT_TRUE(sim->render(i, ref).is_ok());
+    for (int v = 0; v < fast.depth.rows; ++v)
+      for (int u = 0; u < fast.depth.cols; ++u) {
+        ++m.pixels;
+        const float a = fast.depth.at<float>(v, u), b = ref.depth.at<float>(v, u);
+        const float diff = std::fabs(a - b);
+        if (diff > 1e-4f * std::max(1.f, b)) ++m.depth;
+        m.max_depth_diff_m = std::max(m.max_depth_diff_m, diff);
+        if (fast.labels.at<std::uint8_t>(v, u) != ref.labels.at<std::uint8_t>(v, u)) ++m.labels;
+        if (std::abs(fast.left.at<std::uint8_t>(v, u) - ref.left.at<std::uint8_t>(v, u)) > 2 ||
+            std::abs(fast.right.at<std::uint8_t>(v, u) - ref.right.at<std::uint8_t>(v, u)) > 2)
+          ++m.grey;
+      }
+  }
+  return m;
+}
+
+void expect_agreement(const Scenario& s, int frames) {
+  const Mismatches m = compare(s, frames);
+  ASSERT_GT(m.pixels, 0u);
+  EXPECT_LE(m.depth * 1000, m.pixels)
+      << s.name << ": depth differs on " << m.depth << " of " << m.pixels;
+  EXPECT_LE(m.max_depth_diff_m, 0.02f) << s.name;  // one 2 cm cell
+  EXPECT_LE(m.labels * 2000, m.pixels) << s.name << ": labels differ on " << m.labels;
+  EXPECT_LE(m.grey * 2000, m.pixels) << s.name << ": grey differs on " << m.grey;
+}
+
+Scenario shipped(const std::string& name, int width) {
+  Scenario s;
+  EXPECT_TRUE(load_scenario(std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/" + name, &s))
+      << name;
+  // Smaller images keep the test short; the tiles then cover more of the world each.
+  const double scale = width / static_cast<double>(s.rig.width);
+  for (CameraRigSpec* r : {&s.rig}) {
+    r->width = r->rgb_width = width;
+    r->height = r->rgb_height = static_cast<int>(r->height * scale);
+    r->fx *= scale;
+    r->fy *= scale;
+    r->cx *= scale;
+    r->cy *= scale;
+    r->rgb_fx *= scale;
+    r->rgb_fy *= scale;
+    r->rgb_cx *= scale;
+    r->rgb_cy *= scale;
+  }
+  return s;
+}
+
+TEST(SimRaycast, TileBoundsAgreeWithTheReferenceOnShippedScenarios) {
+  for (const char* name : {"hall_high_density_low.yaml", "hall_medium_density_medium_1.yaml",
+                           "outdoor_field.yaml", "hall_long_waypoints.yaml"})
+    expect_agreement(shipped(name, 320), 3);
+}
+
+TEST(SimRaycast, TileBoundsAgreeWithTheReferenceOnRandomScenarios) {
+  for (std::uint64_t seed : {1, 2, 3, 4, 5, 6}) {
+    Scenario s = random_scenario(seed);
+    s.rig.width = s.rig.rgb_width = 160;
+    s.rig.height = s.rig.rgb_height = 120;
+    s.rig.fx = s.rig.fy = s.rig.rgb_fx = s.rig.rgb_fy = 120.0;
+    s.rig.cx = s.rig.rgb_cx = 79.5;
+    s.rig.cy = s.rig.rgb_cy = 59.5;
+    expect_agreement(s, 4);
+  }
+}
+
+}  // namespace
+}  // namespace alight::drivers
