@@ -1,7 +1,10 @@
 #include "alight/drivers/driver_stages.hpp"
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <thread>
 
 #include "alight/stages/messages.hpp"
 
@@ -10,6 +13,33 @@ namespace alight::drivers {
 using engine::ParamTable;
 
 namespace {
+// Waits without locking or allocating: spins a little, then yields, then naps, the naps
+// doubling from 50 us up to max_nap (short on the graph's thread, longer on an idle helper).
+class Backoff {
+ public:
+  explicit Backoff(std::chrono::microseconds max_nap = std::chrono::microseconds(50))
+      : max_nap_(max_nap) {}
+  void pause() {
+    if (round_ < 64) {
+#if defined(__x86_64__) || defined(__i386__)
+      __builtin_ia32_pause();
+#endif
+      ++round_;
+    } else if (round_ < 128) {
+      std::this_thread::yield();
+      ++round_;
+    } else {
+      std::this_thread::sleep_for(nap_);
+      nap_ = std::min(max_nap_, 2 * nap_);
+    }
+  }
+
+ private:
+  std::chrono::microseconds max_nap_, nap_{50};
+  int round_ = 0;
+};
+constexpr std::chrono::microseconds kHelperMaxNap{1000};
+
 std::shared_ptr<const TruthMap> to_truth(const GroundTruthMap& g) {
   auto t = std::make_shared<TruthMap>();
   t->cell_m = g.cell_m;
@@ -70,13 +100,22 @@ Status SimSourceStage::process(engine::Context& ctx) {
 
 // --- replay_source ---------------------------------------------------------------------
 
+ReplaySourceStage::ReplaySourceStage() = default;
+ReplaySourceStage::~ReplaySourceStage() {
+  join_prefetch();
+}
+
 void ReplaySourceStage::declare(ParamTable<Config>& t) {
   t.add("dataset", &Config::dataset, "dataset directory (EuRoC/ASL layout, see dataset.hpp)");
+  t.add("prefetch", &Config::prefetch, "frames",
+        "frames the prefetch thread decodes ahead of the graph", 1, 64);
 }
 Status ReplaySourceStage::configure(const Config& c) {
   config_ = c;
   if (c.dataset.empty())
     return Status(StatusCode::kInvalidArgument, "dataset: a directory is needed");
+  if (c.prefetch < 1 || c.prefetch > 64)
+    return Status(StatusCode::kOutOfRange, "prefetch: must be in [1, 64]");
   return DatasetReader::open(c.dataset, &reader_);
 }
 Status ReplaySourceStage::start(engine::StartContext& sc) {
@@ -89,52 +128,191 @@ Status ReplaySourceStage::start(engine::StartContext& sc) {
     sc.board().put<TruthMap>(kBoardGroundTruth, to_truth(g));
   }
   frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
+  // The pool and both queues are sized once here; the queues hold slot indices only.
+  const int n = static_cast<int>(config_.prefetch);
+  pool_.assign(static_cast<std::size_t>(n), Frame{});
+  for (Frame& f : pool_) init_frame(f, rig);
+  free_ = std::make_unique<engine::SpscQueue<int>>(static_cast<std::size_t>(n));
+  decoded_ = std::make_unique<engine::SpscQueue<Decoded>>(static_cast<std::size_t>(n) + 1);
+  for (int k = 0; k < n; ++k) (void)free_->try_push(k);
+  ended_ = false;
+  stopping_.store(false, std::memory_order_relaxed);
+  prefetch_ = std::thread([this] { prefetch_loop(); });
   return Status::ok();
 }
-Status ReplaySourceStage::process(engine::Context& ctx) {
-  // Decoding PNGs allocates inside OpenCV: this driver is for offline replay and tests, and
-  // its allocations show in the run summary. A bad frame is dropped and counted.
-  while (next_ < reader_->num_frames()) {
-    auto f = frame.acquire();
-    if (!f) return Status(StatusCode::kResourceExhausted, "replay_source: pool exhausted");
-    const std::size_t i = next_++;
-    Status s = reader_->read(i, *f);
-    if (!s.is_ok()) {
-      if (bad_frames_++ == 0)
-        std::fprintf(stderr, "alight: replay: %s (frame skipped)\n", s.message());
-      continue;
+
+void ReplaySourceStage::prefetch_loop() {
+  int held = -1;  // a slot taken from free_ and not yet handed over
+  for (std::size_t i = 0; i < reader_->num_frames(); ++i) {
+    for (Backoff wait(kHelperMaxNap); held < 0; wait.pause()) {
+      if (stopping_.load(std::memory_order_relaxed)) return;
+      if (int* slot = free_->front()) {
+        held = *slot;
+        free_->pop();
+      }
     }
-    ctx.set_stamp_ns(f->stamp_ns);
-    frame.publish(std::move(f));
-    return Status::ok();
+    Status s = reader_->read(i, pool_[static_cast<std::size_t>(held)]);
+    if (!s.is_ok()) {
+      if (bad_frames_.fetch_add(1, std::memory_order_relaxed) == 0)
+        std::fprintf(stderr, "alight: replay: %s (frame skipped)\n", s.message());
+      continue;  // the slot is reused for the next frame
+    }
+    (void)decoded_->try_push(Decoded{held});  // never full: it holds every slot and the end
+    held = -1;
   }
-  return Status(StatusCode::kEndOfStream, "");
+  (void)decoded_->try_push(Decoded{-1});
+}
+
+void ReplaySourceStage::join_prefetch() {
+  if (!prefetch_.joinable()) return;
+  stopping_.store(true, std::memory_order_relaxed);
+  prefetch_.join();
+}
+
+Status ReplaySourceStage::process(engine::Context& ctx) {
+  if (ended_) return Status(StatusCode::kEndOfStream, "");
+  Decoded* d = decoded_->front();
+  for (Backoff wait; d == nullptr; d = decoded_->front()) wait.pause();  // I/O is behind
+  if (d->slot < 0) {
+    decoded_->pop();
+    ended_ = true;
+    return Status(StatusCode::kEndOfStream, "");
+  }
+  auto f = frame.acquire();
+  if (!f) return Status(StatusCode::kResourceExhausted, "replay_source: pool exhausted");
+  // Hand the decoded buffers to the message and the message's old buffers to the pool: a
+  // swap of cv::Mat headers, no copy and no allocation.
+  const int slot = d->slot;
+  Frame& src = pool_[static_cast<std::size_t>(slot)];
+  f->seq = src.seq;
+  f->stamp_ns = src.stamp_ns;
+  f->pose = src.pose;
+  std::swap(f->left, src.left);
+  std::swap(f->right, src.right);
+  std::swap(f->rgb, src.rgb);
+  std::swap(f->depth, src.depth);
+  std::swap(f->labels, src.labels);
+  decoded_->pop();
+  (void)free_->try_push(slot);  // never full: it has room for every slot
+  ctx.set_stamp_ns(f->stamp_ns);
+  frame.publish(std::move(f));
+  return Status::ok();
+}
+
+void ReplaySourceStage::stop() {
+  join_prefetch();
 }
 
 // --- recorder --------------------------------------------------------------------------
 
+RecorderStage::RecorderStage() = default;
+RecorderStage::~RecorderStage() {
+  join_writer();
+}
+
 void RecorderStage::declare(ParamTable<Config>& t) {
   t.add("out_dir", &Config::out_dir, "dataset directory to create");
+  t.add("ring", &Config::ring, "frames", "frames buffered between process() and the writer thread",
+        1, 256);
 }
 Status RecorderStage::configure(const Config& c) {
   config_ = c;
+  if (c.ring < 1 || c.ring > 256)
+    return Status(StatusCode::kOutOfRange, "ring: must be in [1, 256]");
   return Status::ok();
 }
 Status RecorderStage::start(engine::StartContext& sc) {
   std::shared_ptr<const RigCalibration> rig;
   ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
-  return DatasetWriter::open(config_.out_dir, *rig, DatasetWriter::Config{}, &writer_);
+  ALIGHT_RETURN_IF_ERROR(
+      DatasetWriter::open(config_.out_dir, *rig, DatasetWriter::Config{}, &writer_));
+  block_when_full_ = sc.deterministic();
+  const int n = static_cast<int>(config_.ring);
+  ring_.assign(static_cast<std::size_t>(n), RingSlot{});
+  for (RingSlot& r : ring_) init_frame(r.frame, *rig);
+  free_ = std::make_unique<engine::SpscQueue<int>>(static_cast<std::size_t>(n));
+  filled_ = std::make_unique<engine::SpscQueue<int>>(static_cast<std::size_t>(n) + 1);
+  for (int k = 0; k < n; ++k) (void)free_->try_push(k);
+  write_error_ = Status::ok();
+  writer_thread_ = std::thread([this] { writer_loop(); });
+  return Status::ok();
 }
+
 Status RecorderStage::process(engine::Context&) {
-  // PNG encoding and file writes: a recorder is an I/O sink, not real-time code.
   const Frame& f = frame.get();
-  ALIGHT_RETURN_IF_ERROR(writer_->write_frame(f));
-  return writer_->write_pose(f.pose);
+  int* free_slot = free_->front();
+  for (Backoff wait; free_slot == nullptr; free_slot = free_->front()) {
+    if (!block_when_full_) {  // live: never stall the graph on the disk
+      dropped_.fetch_add(1, std::memory_order_relaxed);
+      return Status::ok();
+    }
+    wait.pause();  // deterministic: back-pressure, every frame is recorded
+  }
+  const int slot = *free_slot;
+  free_->pop();
+  RingSlot& r = ring_[static_cast<std::size_t>(slot)];
+  r.frame.seq = f.seq;
+  r.frame.stamp_ns = f.stamp_ns;
+  r.frame.pose = f.pose;
+  const cv::Mat* src[5] = {&f.left, &f.right, &f.rgb, &f.depth, &f.labels};
+  cv::Mat* dst[5] = {&r.frame.left, &r.frame.right, &r.frame.rgb, &r.frame.depth, &r.frame.labels};
+  for (int k = 0; k < 5; ++k) {
+    // An absent stream keeps the slot's buffer (so a later frame does not allocate).
+    r.has[k] = !src[k]->empty();
+    if (r.has[k]) src[k]->copyTo(*dst[k]);
+  }
+  (void)filled_->try_push(slot);  // never full: it has room for every slot and the end
+  return Status::ok();
 }
+
+void RecorderStage::writer_loop() {
+  for (;;) {
+    int* p = filled_->front();
+    for (Backoff wait(kHelperMaxNap); p == nullptr; p = filled_->front()) wait.pause();
+    const int slot = *p;
+    filled_->pop();
+    if (slot < 0) return;
+    const RingSlot& r = ring_[static_cast<std::size_t>(slot)];
+    Frame view;  // headers onto the slot's buffers; absent streams stay empty
+    view.seq = r.frame.seq;
+    view.stamp_ns = r.frame.stamp_ns;
+    view.pose = r.frame.pose;
+    const cv::Mat* src[5] = {&r.frame.left, &r.frame.right, &r.frame.rgb, &r.frame.depth,
+                             &r.frame.labels};
+    cv::Mat* dst[5] = {&view.left, &view.right, &view.rgb, &view.depth, &view.labels};
+    for (int k = 0; k < 5; ++k)
+      if (r.has[k]) *dst[k] = *src[k];
+    Status s = writer_->write_frame(view);
+    if (s.is_ok()) s = writer_->write_pose(view.pose);
+    if (s.is_ok())
+      recorded_.fetch_add(1, std::memory_order_relaxed);
+    else if (write_error_.is_ok())
+      write_error_ = s;
+    view = Frame{};  // drop the headers before the slot goes back
+    (void)free_->try_push(slot);
+  }
+}
+
+void RecorderStage::join_writer() {
+  if (!writer_thread_.joinable()) return;
+  // process() no longer runs: this thread may produce on filled_. The end marker goes behind
+  // every queued frame, so the writer drains them all first.
+  (void)filled_->try_push(-1);
+  writer_thread_.join();
+}
+
 void RecorderStage::stop() {
+  join_writer();
   if (writer_) {
     Status s = writer_->close();
     if (!s.is_ok()) std::fprintf(stderr, "alight: recorder: %s\n", s.message());
+    if (!write_error_.is_ok())
+      std::fprintf(stderr, "alight: recorder: %s\n", write_error_.message());
+    const std::uint64_t dropped = dropped_.load(std::memory_order_relaxed);
+    if (dropped > 0)
+      std::fprintf(stderr, "alight: recorder: %llu frames dropped (writer behind, ring of %lld)\n",
+                   static_cast<unsigned long long>(dropped), static_cast<long long>(config_.ring));
+    writer_.reset();
   }
 }
 

@@ -116,8 +116,18 @@ Status DatasetReader::load_image(int s, int row_index, int flags, cv::Mat& out) 
   if (size <= 0 || !in.read(reinterpret_cast<char*>(file_buffer_.data()), size))
     return Status::make(StatusCode::kDataLoss, "%s/%s/data.csv:%d: image %s empty or unreadable",
                         dir_.c_str(), kDatasetStreams[s], row.line, row.file.c_str());
-  cv::imdecode(file_buffer_, flags, &out);
-  if (out.empty())
+  // imdecode leaves `out` untouched when no decoder accepts the bytes or the header is bad,
+  // and `out` holds the previous frame's image (its buffer is reused): check the signature
+  // first, or a garbage file would replay the previous image silently.
+  static const unsigned char kPng[16] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n',
+                                         0,    0,   0,   13,  'I',  'H',  'D',  'R'};
+  const std::size_t n = file_buffer_.size();
+  const unsigned char* b = file_buffer_.data();
+  const bool png = n > 24 && std::equal(kPng, kPng + 16, b);
+  const bool tiff = n > 8 && ((b[0] == 'I' && b[1] == 'I' && b[2] == 42 && b[3] == 0) ||
+                              (b[0] == 'M' && b[1] == 'M' && b[2] == 0 && b[3] == 42));
+  if (png || tiff) cv::imdecode(file_buffer_, flags, &out);
+  if (!(png || tiff) || out.empty())
     return Status::make(StatusCode::kDataLoss, "%s/%s/data.csv:%d: image %s corrupt or truncated",
                         dir_.c_str(), kDatasetStreams[s], row.line, row.file.c_str());
   return Status::ok();

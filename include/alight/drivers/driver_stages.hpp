@@ -1,12 +1,17 @@
 // Driver stages: sources of Frames (simulator, recorded dataset) and the dataset recorder.
 #pragma once
 
+#include <atomic>
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include "alight/drivers/dataset.hpp"
 #include "alight/drivers/simulator.hpp"
 #include "alight/engine/registry.hpp"
+#include "alight/engine/spsc_queue.hpp"
 #include "alight/engine/stage.hpp"
 #include "alight/frame.hpp"
 
@@ -40,47 +45,96 @@ class SimSourceStage final : public engine::Stage {
 
 // replay_source — a recorded dataset (EuRoC/ASL layout), at its recorded timestamps.
 //   outputs: frame (Frame)
-//   params:  dataset (directory)
+//   params:  dataset (directory), prefetch (frames decoded ahead, 1..64, default 4)
 //   publishes on the board: "rig", and "ground_truth" when the dataset has one
-//   bad frames: a corrupt or missing image is reported once, the frame is dropped and
-//   counted, and the replay goes on
+//   threads: a prefetch thread (started in start(), joined in stop()) reads and decodes the
+//   frames in order into a fixed pool of `prefetch` preallocated Frames and hands them over
+//   through a lock-free SPSC queue; process() only takes the next decoded frame, swaps its
+//   buffers into the output message (no copy, no allocation; the message's old buffers go
+//   back to the pool) and emits it. When the prefetch thread is behind (slow disk, start-up),
+//   process() waits for it (spin, yield, then 50 us naps; no lock): the replay is never
+//   reordered, so deterministic runs give the same digests.
+//   bad frames: a corrupt or missing image is reported once on stderr (by the prefetch thread),
+//   the frame is dropped and counted (bad_frames()), and the replay goes on
 class ReplaySourceStage final : public engine::Stage {
  public:
   struct Config {
     std::string dataset;
+    std::int64_t prefetch = 4;
   };
+  ReplaySourceStage();
+  ~ReplaySourceStage() override;
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
   Status start(engine::StartContext& sc) override;
   Status process(engine::Context& ctx) override;
+  void stop() override;
   engine::Output<Frame> frame{this, "frame"};
-  std::uint64_t bad_frames() const { return bad_frames_; }
+  std::uint64_t bad_frames() const { return bad_frames_.load(std::memory_order_relaxed); }
 
  private:
+  struct Decoded {
+    int slot = -1;  // index into pool_; -1 marks the end of the dataset
+  };
+  void prefetch_loop();
+  void join_prefetch();
+
   Config config_;
   std::unique_ptr<DatasetReader> reader_;
-  std::size_t next_ = 0;
-  std::uint64_t bad_frames_ = 0;
+  std::vector<Frame> pool_;
+  std::unique_ptr<engine::SpscQueue<int>> free_;         // process() -> prefetch thread
+  std::unique_ptr<engine::SpscQueue<Decoded>> decoded_;  // prefetch thread -> process()
+  std::thread prefetch_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<std::uint64_t> bad_frames_{0};
+  bool ended_ = false;
 };
 
 // recorder — writes every Frame it receives as a dataset; flushed and closed on stop.
 //   inputs: frame (Frame)
-//   params: out_dir
+//   params: out_dir, ring (frames buffered for the writer, 1..256, default 8)
+//   threads: process() copies the frame into a preallocated ring slot (no allocation once the
+//   slots have the frame's sizes) and hands the slot to a writer thread (started in start(),
+//   joined in stop()) through a lock-free SPSC queue; the writer thread encodes the PNGs and
+//   writes the files. stop() lets the writer drain every queued frame, then closes the
+//   dataset: nothing queued is lost.
+//   ring full: in deterministic mode process() waits for a free slot (back-pressure: every
+//   frame is recorded); in live mode the frame is dropped and counted (dropped_frames(),
+//   reported on stderr at stop) so that a slow disk never stalls the real-time graph.
 class RecorderStage final : public engine::Stage {
  public:
   struct Config {
     std::string out_dir = "out/recording";
+    std::int64_t ring = 8;
   };
+  RecorderStage();
+  ~RecorderStage() override;
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
   Status start(engine::StartContext& sc) override;
   Status process(engine::Context& ctx) override;
   void stop() override;
   engine::Input<Frame> frame{this, "frame"};
+  std::uint64_t recorded_frames() const { return recorded_.load(std::memory_order_relaxed); }
+  std::uint64_t dropped_frames() const { return dropped_.load(std::memory_order_relaxed); }
 
  private:
+  struct RingSlot {
+    Frame frame;
+    bool has[5] = {};  // left, right, rgb, depth, labels present in the recorded frame
+  };
+  void writer_loop();
+  void join_writer();
+
   Config config_;
   std::unique_ptr<DatasetWriter> writer_;
+  std::vector<RingSlot> ring_;
+  std::unique_ptr<engine::SpscQueue<int>> free_;    // writer thread -> process()
+  std::unique_ptr<engine::SpscQueue<int>> filled_;  // process() -> writer thread; -1 = end
+  std::thread writer_thread_;
+  bool block_when_full_ = false;
+  std::atomic<std::uint64_t> recorded_{0}, dropped_{0};
+  Status write_error_;  // first error of the writer thread; read after the join
 };
 
 void register_driver_stages(engine::StageRegistry& registry);
