@@ -101,7 +101,7 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
   slots_.reserve(table_capacity_);
   voxel_key_.reserve(max_points);
   voxel_sum_.reserve(max_points);
-  voxel_color_.reserve(4 * max_points);
+  voxel_color_.reserve(max_points);
   row_key_.reserve(max_points);
   row_voxel_.reserve(max_points);
   table_bits_ = 0;
@@ -149,8 +149,8 @@ std::uint32_t VoxelGrid::insert_voxel(std::uint64_t packed_key, bool color) {
   slots_[s] = v;
   // All within the capacities reserved in configure (at most one voxel per point).
   voxel_key_.push_back(packed_key);
-  voxel_sum_.push_back({0.0, 0.0, 0.0, 0});
-  if (color) voxel_color_.resize(voxel_color_.size() + 4);
+  voxel_sum_.push_back({0.0, 0.0, 0.0, 0.0});
+  if (color) voxel_color_.push_back({0, 0, 0, 0});
   // Keep the load at most 3/4 (the slot table's capacity was reserved for 1/2).
   if (4 * voxel_key_.size() > 3 * (std::size_t{1} << table_bits_) &&
       (std::size_t{1} << (table_bits_ + 1)) <= table_capacity_)
@@ -182,6 +182,14 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   row_voxel_.resize(width);
   constexpr float kLimit = static_cast<float>(kPackedBias);
   std::uint64_t keys[kChunk];
+  double* const sums = reinterpret_cast<double*>(voxel_sum_.data());  // 4 per voxel
+  std::uint32_t* const colour_sums = reinterpret_cast<std::uint32_t*>(voxel_color_.data());
+#ifdef __SSE2__
+  alignas(16) static constexpr double kZeros[4] = {0.0, 0.0, 0.0, 0.0};
+  alignas(16) static constexpr std::uint32_t kZeroColour[4] = {0, 0, 0, 0};
+  __m128d sum_xy = _mm_setzero_pd(), sum_zc = _mm_setzero_pd();  // the current voxel's
+  __m128i sum_colour = _mm_setzero_si128();
+#endif
   std::uint64_t last_key = kFreeSlot;
   std::uint32_t last_voxel = 0;
   std::size_t column = 0;
@@ -198,7 +206,6 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
 #ifdef __SSE2__
     const __m128 inv_x = _mm_set1_ps(inv[0]), inv_y = _mm_set1_ps(inv[1]),
                  inv_z = _mm_set1_ps(inv[2]);
-    const __m128 limit = _mm_set1_ps(kLimit), neg_limit = _mm_set1_ps(-kLimit);
     const __m128 zero = _mm_setzero_ps();
     const __m128i bias = _mm_set1_epi32(kPackedBias);
     for (; t + 4 <= m; t += 4) {
@@ -208,25 +215,30 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
                                                   _mm_cmpeq_ps(_mm_sub_ps(py, py), zero)),
                                        _mm_cmpeq_ps(_mm_sub_ps(pz, pz), zero));
       const __m128 f[3] = {_mm_mul_ps(px, inv_x), _mm_mul_ps(py, inv_y), _mm_mul_ps(pz, inv_z)};
-      __m128 in_range = finite;
-      for (int a = 0; a < 3; ++a)
-        in_range = _mm_and_ps(in_range,
-                              _mm_and_ps(_mm_cmpge_ps(f[a], neg_limit), _mm_cmplt_ps(f[a], limit)));
-      out_of_range |= _mm_movemask_ps(_mm_andnot_ps(in_range, finite));
+      // Range check on the biased integer coordinates: in [0, 2^21) exactly when the voxel
+      // coordinate is in [-2^20, 2^20) (beyond int32, cvttps gives 0x80000000, also caught).
+      __m128i coord[3], above_range = _mm_setzero_si128();
+      for (int a = 0; a < 3; ++a) {
+        const __m128i truncated = _mm_cvttps_epi32(f[a]);
+        // floor: one less where truncation rounded up (the compare mask is -1 there).
+        const __m128i floored = _mm_add_epi32(
+            truncated, _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(truncated), f[a])));
+        coord[a] = _mm_add_epi32(floored, bias);
+        above_range = _mm_or_si128(above_range, coord[a]);
+      }
+      above_range =
+          _mm_and_si128(_mm_srli_epi32(above_range, kPackedBits), _mm_castps_si128(finite));
+      out_of_range |=
+          _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(above_range, _mm_setzero_si128()))) ^
+          0xf;
       __m128i lo_keys = _mm_setzero_si128(), hi_keys = _mm_setzero_si128();
       for (int a = 0; a < 3; ++a) {
-        const __m128 v = _mm_and_ps(f[a], in_range);  // 0 where not used
-        const __m128i truncated = _mm_cvttps_epi32(v);
-        // floor: one less where truncation rounded up (the compare mask is -1 there).
-        const __m128i floored =
-            _mm_add_epi32(truncated, _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(truncated), v)));
-        const __m128i coord = _mm_add_epi32(floored, bias);
         lo_keys = _mm_or_si128(
             lo_keys,
-            _mm_slli_epi64(_mm_unpacklo_epi32(coord, _mm_setzero_si128()), a * kPackedBits));
+            _mm_slli_epi64(_mm_unpacklo_epi32(coord[a], _mm_setzero_si128()), a * kPackedBits));
         hi_keys = _mm_or_si128(
             hi_keys,
-            _mm_slli_epi64(_mm_unpackhi_epi32(coord, _mm_setzero_si128()), a * kPackedBits));
+            _mm_slli_epi64(_mm_unpackhi_epi32(coord[a], _mm_setzero_si128()), a * kPackedBits));
       }
       const __m128i not_finite = _mm_castps_si128(_mm_cmpeq_ps(finite, zero));
       lo_keys = _mm_or_si128(lo_keys, _mm_unpacklo_epi32(not_finite, not_finite));
@@ -268,23 +280,59 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
         }
         std::uint32_t voxel = key == last_key ? last_voxel : above_voxel;
         if (key != last_key && key != above_key) voxel = insert_voxel(key, color);
+        const std::uint64_t last_key_before = last_key;
         last_key = key;
         last_voxel = voxel;
         row_voxel_[column] = voxel;
         column = column + 1 == width ? 0 : column + 1;
+        // The running sums of the current voxel stay in registers while consecutive points
+        // share it (no store-to-load forwarding on the critical path) and are stored after
+        // every point, so memory always holds each voxel's sums; the select is branch-free
+        // and, for a repeated voxel, loads constant zeros instead of the sums just stored.
+#ifdef __SSE2__
+        const bool same = key == last_key_before;
+        double* const dst = sums + 4 * std::size_t{voxel};
+        const double* const src = same ? kZeros : dst;
+        const __m128i keep_i = _mm_set1_epi64x(-static_cast<std::int64_t>(same));
+        const __m128d keep = _mm_castsi128_pd(keep_i);
+        const __m128d base_xy =
+            _mm_or_pd(_mm_and_pd(keep, sum_xy), _mm_andnot_pd(keep, _mm_load_pd(src)));
+        const __m128d base_zc =
+            _mm_or_pd(_mm_and_pd(keep, sum_zc), _mm_andnot_pd(keep, _mm_load_pd(src + 2)));
+        const __m128 pxy = _mm_unpacklo_ps(_mm_load_ss(xs + i), _mm_load_ss(ys + i));
+        const __m128 pz1 = _mm_unpacklo_ps(_mm_load_ss(zs + i), _mm_set_ss(1.0f));
+        sum_xy = _mm_add_pd(base_xy, _mm_cvtps_pd(pxy));
+        sum_zc = _mm_add_pd(base_zc, _mm_cvtps_pd(pz1));
+        _mm_store_pd(dst, sum_xy);
+        _mm_store_pd(dst + 2, sum_zc);
+        if constexpr (decltype(with_color)::value) {
+          std::uint32_t* const cdst = colour_sums + 4 * std::size_t{voxel};
+          const std::uint32_t* const csrc = same ? kZeroColour : cdst;
+          const __m128i base_c = _mm_or_si128(
+              _mm_and_si128(keep_i, sum_colour),
+              _mm_andnot_si128(keep_i, _mm_loadu_si128(reinterpret_cast<const __m128i*>(csrc))));
+          const __m128i zero_i = _mm_setzero_si128();
+          const __m128i c = _mm_unpacklo_epi16(
+              _mm_unpacklo_epi8(_mm_cvtsi32_si128(static_cast<int>(rgba[i])), zero_i), zero_i);
+          sum_colour = _mm_add_epi32(base_c, c);
+          _mm_storeu_si128(reinterpret_cast<__m128i*>(cdst), sum_colour);
+        }
+#else
+        (void)last_key_before;
         VoxelSum& acc = voxel_sum_[voxel];
         acc.x += xs[i];
         acc.y += ys[i];
         acc.z += zs[i];
-        acc.count += 1;
+        acc.count += 1.0;
         if constexpr (decltype(with_color)::value) {
           const std::uint32_t c = rgba[i];
-          std::uint32_t* cs = voxel_color_.data() + 4 * std::size_t{voxel};
+          std::uint32_t* cs = colour_sums + 4 * std::size_t{voxel};
           cs[0] += c & 0xffu;
           cs[1] += (c >> 8) & 0xffu;
           cs[2] += (c >> 16) & 0xffu;
           cs[3] += c >> 24;
         }
+#endif
       }
     };
     if (color)
@@ -339,7 +387,7 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
     out.y[o] = static_cast<float>(acc.y * inv_count);
     out.z[o] = static_cast<float>(acc.z * inv_count);
     if (out.has_color) {
-      const std::uint32_t* cs = voxel_color_.data() + 4 * std::size_t{v};
+      const std::uint32_t* cs = voxel_color_[v].data();
       std::uint32_t packed = 0;
       for (int ch = 0; ch < 4; ++ch)
         packed |= static_cast<std::uint32_t>(static_cast<double>(cs[ch]) * inv_count) << (8 * ch);

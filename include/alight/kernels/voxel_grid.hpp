@@ -13,7 +13,8 @@
 //            coordinates into a 63-bit key and accumulates each point into its voxel through an
 //            open-addressing hash table (slots hold voxel ids, linear probing, grown ×2 at 3/4
 //            load; a point in the voxel of the previous point, or of the point above it in an
-//            organised cloud, skips the lookup), in input order; then only the occupied voxels are
+//            organised cloud, skips the lookup; a run of points in one voxel is summed in
+//            registers, the select branch-free), in input order; then only the occupied voxels are
 //            radix-sorted into PCL's order. Otherwise (labels, huge extents): 64-bit voxel keys
 //            over the bounding box, LSD radix sort of all points (stable). Both paths sum every
 //            voxel's points in input order, so their outputs are bit-identical.
@@ -34,6 +35,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -64,9 +66,9 @@ class VoxelGrid {
   std::uint32_t insert_voxel(std::uint64_t packed_key, bool color);
   void grow_table();
 
-  struct VoxelSum {
+  struct alignas(16) VoxelSum {  // two SSE2 registers: (x, y) and (z, count)
     double x, y, z;
-    std::uint32_t count;
+    double count;  // exact below 2^53
   };
   VoxelGridConfig config_;
   bool configured_ = false;
@@ -75,9 +77,9 @@ class VoxelGrid {
   std::vector<std::uint32_t> slots_;      // hash slots: voxel id (its key in voxel_key_), ~0 free
   std::vector<std::uint64_t> voxel_key_;  // packed key per voxel id (insertion order)
   std::vector<VoxelSum> voxel_sum_;
-  std::vector<std::uint64_t> row_key_;      // organised input: previous row's voxel keys
-  std::vector<std::uint32_t> row_voxel_;    // and ids, per column
-  std::vector<std::uint32_t> voxel_color_;  // 4 channel sums per voxel (has_color)
+  std::vector<std::uint64_t> row_key_;    // organised input: previous row's voxel keys
+  std::vector<std::uint32_t> row_voxel_;  // and ids, per column
+  std::vector<std::array<std::uint32_t, 4>> voxel_color_;  // channel sums per voxel (has_color)
   std::size_t occupied_voxels_ = 0;
   std::size_t occupied_voxels_hint_ = 0;  // previous run's, sizes the hash table
   std::vector<std::uint64_t> keys_, keys_tmp_;
