@@ -21,6 +21,19 @@ inline int floor_int(float v) {
   return (v < static_cast<float>(i)) ? i - 1 : i;
 }
 
+// A height-map hit at ray parameter t in cell (i, j), at fractions (fx, fy) inside it.
+inline void set_hit(Hit* hit, float t, float ox, float oy, float oz, float dx, float dy, float dz,
+                    int i, int j, float fx, float fy) {
+  hit->t = t;
+  hit->x = ox + t * dx;
+  hit->y = oy + t * dy;
+  hit->z = oz + t * dz;
+  hit->i = i;
+  hit->j = j;
+  hit->fx = fx;
+  hit->fy = fy;
+}
+
 inline float clamp01(float v) {
   return v < 0.f ? 0.f : (v > 1.f ? 1.f : v);
 }
@@ -172,14 +185,8 @@ int World::cast_short(float ox, float oy, float oz, float dx, float dy, float dz
       if (fa <= 0.f || fb <= 0.f) {
         const float w = fa <= 0.f ? 0.f : fa / (fa - fb);
         const float t = sa + (sb - sa) * w;
-        hit->t = t;
-        hit->x = ox + t * dx;
-        hit->y = oy + t * dy;
-        hit->z = oz + t * dz;
-        hit->i = i;
-        hit->j = j;
-        hit->fx = clamp01(gx + t * gdx - fi);
-        hit->fy = clamp01(gy + t * gdy - fj);
+        set_hit(hit, t, ox, oy, oz, dx, dy, dz, i, j, clamp01(gx + t * gdx - fi),
+                clamp01(gy + t * gdy - fj));
         return 1;
       }
       fa = fb;
@@ -305,14 +312,8 @@ bool World::cast_hierarchical(float ox, float oy, float oz, float dx, float dy, 
               if (fa <= 0.f || fb <= 0.f) {
                 const float w = fa <= 0.f ? 0.f : fa / (fa - fb);
                 const float t = sa + (sb - sa) * w;
-                hit->t = t;
-                hit->x = ox + t * dx;
-                hit->y = oy + t * dy;
-                hit->z = oz + t * dz;
-                hit->i = i;
-                hit->j = j;
-                hit->fx = clamp01(gx + t * gdx - fi);
-                hit->fy = clamp01(gy + t * gdy - fj);
+                set_hit(hit, t, ox, oy, oz, dx, dy, dz, i, j, clamp01(gx + t * gdx - fi),
+                        clamp01(gy + t * gdy - fj));
                 return true;
               }
               fa = fb;

@@ -21,6 +21,21 @@ namespace {
 constexpr double kMinEigenGap = 1e-2;
 constexpr double kMinPivotRatioSq = 1e-4;
 
+// The output of one projected point, in the cloud's stored precision.
+MovingLeastSquares::Result projected(const Eigen::Vector3d& p, const Eigen::Vector3d& normal,
+                                     double curvature) {
+  MovingLeastSquares::Result res;
+  res.valid = true;
+  res.x = static_cast<float>(p.x());
+  res.y = static_cast<float>(p.y());
+  res.z = static_cast<float>(p.z());
+  res.nx = static_cast<float>(normal.x());
+  res.ny = static_cast<float>(normal.y());
+  res.nz = static_cast<float>(normal.z());
+  res.curvature = static_cast<float>(curvature);
+  return res;
+}
+
 }  // namespace
 
 Status MovingLeastSquares::configure(const MovingLeastSquaresConfig& config,
@@ -231,16 +246,7 @@ MovingLeastSquares::Result MovingLeastSquares::project_exact(const PointCloud& i
       }
     }
   }
-  const Eigen::Vector3d p = q + point_rel;
-  res.valid = true;
-  res.x = static_cast<float>(p.x());
-  res.y = static_cast<float>(p.y());
-  res.z = static_cast<float>(p.z());
-  res.nx = static_cast<float>(out_normal.x());
-  res.ny = static_cast<float>(out_normal.y());
-  res.nz = static_cast<float>(out_normal.z());
-  res.curvature = static_cast<float>(curvature);
-  return res;
+  return projected(q + point_rel, out_normal, curvature);
 }
 
 MovingLeastSquares::Result MovingLeastSquares::exact(const PointCloud& in, std::size_t i,
@@ -401,16 +407,7 @@ MovingLeastSquares::Result MovingLeastSquares::project(const PointCloud& in, std
       }
     }
   }
-  const Eigen::Vector3d p = q + point_rel;
-  res.valid = true;
-  res.x = static_cast<float>(p.x());
-  res.y = static_cast<float>(p.y());
-  res.z = static_cast<float>(p.z());
-  res.nx = static_cast<float>(out_normal.x());
-  res.ny = static_cast<float>(out_normal.y());
-  res.nz = static_cast<float>(out_normal.z());
-  res.curvature = static_cast<float>(curvature);
-  return res;
+  return projected(q + point_rel, out_normal, curvature);
 }
 
 Status MovingLeastSquares::run(const PointCloud& in, PointCloud& out) {
