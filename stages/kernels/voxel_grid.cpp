@@ -124,7 +124,7 @@ inline std::size_t slot_of(std::uint64_t key, int bits) {
 
 }  // namespace
 
-void VoxelGrid::grow_table() {
+__attribute__((noinline)) void VoxelGrid::grow_table() {  // rare: kept out of the loop
   table_bits_ += 1;
   const std::size_t slots = std::size_t{1} << table_bits_;
   slots_.assign(slots, kFreeVoxel);
@@ -136,24 +136,28 @@ void VoxelGrid::grow_table() {
   }
 }
 
-std::uint32_t VoxelGrid::insert_voxel(std::uint64_t packed_key, bool color) {
+// Inlined into the point loop (a call there spilled its registers once per lookup).
+__attribute__((always_inline)) inline std::uint32_t VoxelGrid::insert_voxel(
+    std::uint64_t packed_key, bool color) {
   const std::size_t mask = (std::size_t{1} << table_bits_) - 1;
   std::size_t s = slot_of(packed_key, table_bits_);
+  std::uint32_t* const slots = slots_.data();
+  const std::uint64_t* const voxel_keys = voxel_key_.data();
   for (;;) {
-    const std::uint32_t voxel = slots_[s];
+    const std::uint32_t voxel = slots[s];
     if (voxel == kFreeVoxel) break;
-    if (voxel_key_[voxel] == packed_key) return voxel;
+    if (voxel_keys[voxel] == packed_key) return voxel;
     s = (s + 1) & mask;
   }
   const std::uint32_t v = static_cast<std::uint32_t>(voxel_key_.size());
-  slots_[s] = v;
+  slots[s] = v;
   // All within the capacities reserved in configure (at most one voxel per point).
   voxel_key_.push_back(packed_key);
   voxel_sum_.push_back({0.0, 0.0, 0.0, 0.0});
   if (color) voxel_color_.push_back({0, 0, 0, 0});
   // Keep the load at most 3/4 (the slot table's capacity was reserved for 1/2).
   if (4 * voxel_key_.size() > 3 * (std::size_t{1} << table_bits_) &&
-      (std::size_t{1} << (table_bits_ + 1)) <= table_capacity_)
+      (std::size_t{1} << (table_bits_ + 1)) <= table_capacity_) [[unlikely]]
     grow_table();
   return v;
 }
