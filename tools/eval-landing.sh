@@ -2,7 +2,9 @@
 # Runs graphs/landing.yaml on every shipped scenario and prints the map accuracy, the safe
 # precision and the false-safe cells inside chosen patches, one line per scenario.
 #   tools/eval-landing.sh [--ground-truth-labels] [--json] [SCENARIO.yaml...]
-# Needs a built binary (BUILD_DIR, default build). Each run takes about half a minute.
+# Needs a built binary (BUILD_DIR, default build). Each run takes about half a minute. Each
+# scenario's map and sites.csv (OUT_DIR/NAME/) and run summary (OUT_DIR/NAME.json) stay in
+# OUT_DIR (default: a new temporary folder).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${BUILD_DIR:-build}
@@ -11,13 +13,14 @@ for arg in "$@"; do
   case "$arg" in
     --ground-truth-labels) mode=ground_truth ;;
     --json) json=1 ;;
-    -h|--help) sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,7p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) echo "eval-landing: unknown option '$arg' (see --help)" >&2; exit 2 ;;
     *) scenarios+=("$arg") ;;
   esac
 done
 [ ${#scenarios[@]} -gt 0 ] || scenarios=(graphs/scenarios/hall_*.yaml graphs/scenarios/outdoor_field.yaml)
-out=$(mktemp -d)
+out=${OUT_DIR:-$(mktemp -d)}
+mkdir -p "$out"
 i=0
 for s in "${scenarios[@]}"; do
   i=$((i + 1))
@@ -50,4 +53,5 @@ else:
     acc = [r["accuracy"] for r in rows]
     print(f"mean accuracy {100*sum(acc)/len(acc):.2f}% over {len(rows)} scenarios "
           f"({mode} labels); worst {100*min(acc):.2f}%")
+    print(f"maps and sites.csv in {out}/<scenario>/, run summaries in {out}/<scenario>.json")
 PY
