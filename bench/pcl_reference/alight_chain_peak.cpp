@@ -28,10 +28,19 @@ int main(int argc, char** argv) {
       std::string(ALIGHT_SHARED_DATA_DIR) + "/pcl/table_scene_mug_stereo_textured.pcd";
   bool with_color = false;
   for (int a = 1; a < argc; ++a) {
-    if (std::string(argv[a]) == "--with-color")
+    const std::string arg = argv[a];
+    if (arg == "--help" || arg == "-h") {
+      std::printf(
+          "usage: alight_chain_peak [--with-color] [IN.pcd]\nRuns alight's reference chain "
+          "(voxel, outliers, MLS, RANSAC plane) alone and prints its\npeak RSS as one JSON "
+          "line; --with-color also reads and averages rgba. Default input: the\nshared "
+          "table_scene_mug_stereo_textured.pcd.\n");
+      return 0;
+    }
+    if (arg == "--with-color")
       with_color = true;
     else
-      path = argv[a];
+      path = arg;
   }
   const auto t0 = std::chrono::steady_clock::now();
   std::size_t inliers = 0, points = 0;

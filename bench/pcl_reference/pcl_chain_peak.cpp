@@ -22,6 +22,13 @@
 int main(int argc, char** argv) {
   rusage before{};
   getrusage(RUSAGE_SELF, &before);
+  if (argc > 1 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h")) {
+    std::printf(
+        "usage: pcl_chain_peak [IN.pcd]\nRuns PCL 1.13's reference chain (voxel, SOR, MLS, "
+        "RANSAC plane) alone and prints its\npeak RSS as one JSON line. Default input: the "
+        "shared table_scene_mug_stereo_textured.pcd.\n");
+    return 0;
+  }
   const std::string path =
       argc > 1 ? argv[1]
                : std::string(ALIGHT_SHARED_DATA_DIR) + "/pcl/table_scene_mug_stereo_textured.pcd";
