@@ -115,14 +115,15 @@ class MapReportStage final : public engine::Stage, public engine::Reporter {
   std::int64_t false_safe_in_patch() const { return false_safe_in_patch_; }
 
  private:
-  Config config_;
-  const kernels::GridMap* map_ = nullptr;
-  std::shared_ptr<const TruthMap> truth_;
-  std::vector<Eigen::Vector2d> path_;
+  // At stop: the accuracy and the false-safe cells of each chosen site (needs truth_).
   void score_against_truth(std::vector<std::int64_t>* false_safe_per_site);
   Status write_sites_csv(const std::string& path,
                          const std::vector<std::int64_t>& false_safe_per_site) const;
 
+  Config config_;
+  const kernels::GridMap* map_ = nullptr;
+  std::shared_ptr<const TruthMap> truth_;
+  std::vector<Eigen::Vector2d> path_;
   struct ChosenSite {
     TimeNs stamp_ns = 0;
     kernels::LandingSite site;
