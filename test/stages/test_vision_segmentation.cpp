@@ -22,8 +22,8 @@ const std::string kAlight11 = kRoot + "/graphs/classes/alight11.yaml";
 const std::string kAde20k = kRoot + "/graphs/classes/ade20k.yaml";
 
 // models/README.md: the committed model's held-out mIoU (alight eval segmentation) less a
-// margin for nine frames of unseen scenarios (measured on them: 62.5 %). Raise it with the model.
-constexpr double kCommittedModelMinMiou = 0.60;  // card: 61.9 % held out
+// margin for nine frames of unseen scenarios (measured on them: 71.1 %). Raise it with the model.
+constexpr double kCommittedModelMinMiou = 0.68;  // card: 69.8 % held out
 
 SegmentationModel::Config model_config() {
   SegmentationModel::Config c;
