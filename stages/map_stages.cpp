@@ -15,7 +15,7 @@ using engine::ParamTable;
 
 namespace {
 constexpr std::size_t kMaxPathPoints = 1 << 16;
-constexpr std::size_t kMaxChosenPatches = 1 << 12;
+constexpr std::size_t kMaxChosenSites = 1 << 12;
 
 std::string site_json(const kernels::LandingSite& s) {
   if (!s.found) return "null";
@@ -160,7 +160,7 @@ Status MapReportStage::start(engine::StartContext& sc) {
     return Status::make(StatusCode::kInvalidArgument, "out_dir %s: %s", config_.out_dir.c_str(),
                         ec.message().c_str());
   path_.reserve(kMaxPathPoints);
-  chosen_sites_.reserve(kMaxChosenPatches);
+  chosen_sites_.reserve(kMaxChosenSites);
   return Status::ok();
 }
 Status MapReportStage::process(engine::Context&) {
