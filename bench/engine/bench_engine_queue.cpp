@@ -79,9 +79,18 @@ class ScopedPin {
   bool pinned_ = false;
 };
 
-// Uniform push/pop over the two queues, so both run exactly the same benchmark code.
+// Uniform push/pop over the queues, so all run exactly the same benchmark code. AlightQueue
+// pops with the fused try_pop(T&), the same operation as Boost's pop(T&);
+// AlightFrontPopQueue pops with front() + pop(), the path the engine's consumers use.
 struct AlightQueue {
   explicit AlightQueue(std::size_t capacity) : queue(capacity) {}
+  bool push(int value) { return queue.try_push(value); }
+  bool pop(int& value) { return queue.try_pop(value); }
+  alight::engine::SpscQueue<int> queue;
+};
+
+struct AlightFrontPopQueue {
+  explicit AlightFrontPopQueue(std::size_t capacity) : queue(capacity) {}
   bool push(int value) { return queue.try_push(value); }
   bool pop(int& value) {
     int* front = queue.front();
@@ -290,18 +299,22 @@ void BM_SameThreadBurst(benchmark::State& state) {
 }
 
 BENCHMARK_TEMPLATE(BM_SameThreadBurst, AlightQueue);
+BENCHMARK_TEMPLATE(BM_SameThreadBurst, AlightFrontPopQueue);
 BENCHMARK_TEMPLATE(BM_SameThreadBurst, BoostQueue);
 BENCHMARK_TEMPLATE(BM_SameThreadBurst, BoostFixedQueue<1024>);
 
 // Real time, not CPU time: the work happens on two threads, and the consumer's time would
 // otherwise be invisible to the benchmark thread's CPU clock.
 BENCHMARK_TEMPLATE(BM_Throughput, AlightQueue)->Arg(1024)->Arg(65536)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_Throughput, AlightFrontPopQueue)->Arg(1024)->Arg(65536)->UseRealTime();
 BENCHMARK_TEMPLATE(BM_Throughput, BoostQueue)->Arg(1024)->Arg(65536)->UseRealTime();
 BENCHMARK_TEMPLATE(BM_Throughput, BoostFixedQueue<1024>)->Arg(1024)->UseRealTime();
 BENCHMARK_TEMPLATE(BM_Throughput, BoostFixedQueue<65536>)->Arg(65536)->UseRealTime();
 BENCHMARK_TEMPLATE(BM_ClassicTransfer, AlightQueue)->Arg(1024)->Arg(65536)->UseManualTime();
+BENCHMARK_TEMPLATE(BM_ClassicTransfer, AlightFrontPopQueue)->Arg(1024)->Arg(65536)->UseManualTime();
 BENCHMARK_TEMPLATE(BM_ClassicTransfer, BoostQueue)->Arg(1024)->Arg(65536)->UseManualTime();
 BENCHMARK_TEMPLATE(BM_RoundTrip, AlightQueue)->Arg(1024)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_RoundTrip, AlightFrontPopQueue)->Arg(1024)->UseRealTime();
 BENCHMARK_TEMPLATE(BM_RoundTrip, BoostQueue)->Arg(1024)->UseRealTime();
 
 }  // namespace

@@ -40,6 +40,11 @@ struct Tracked {
   Tracked(const Tracked& other) : value(other.value) { constructed.fetch_add(1); }
   Tracked(Tracked&& other) noexcept : value(other.value) { constructed.fetch_add(1); }
   Tracked& operator=(const Tracked&) = delete;
+  // Assignment neither constructs nor destroys: the counters stay as they are.
+  Tracked& operator=(Tracked&& other) noexcept {
+    value = other.value;
+    return *this;
+  }
   ~Tracked() {
     if (tag != kAliveTag) bad_destructions.fetch_add(1);
     tag = kDeadTag;
@@ -69,6 +74,11 @@ TEST(SpscQueue, CapacityRoundsUpToPowerOfTwo) {
 
 TEST(SpscQueue, AbsurdCapacityIsRejectedAtConstruction) {
   EXPECT_THROW(SpscQueue<std::uint64_t>(SIZE_MAX / 2), std::length_error);
+}
+
+TEST(SpscQueue, CapacityAboveTwoToThe31IsRejected) {
+  // The 32-bit slot turns tell laps apart only while the capacity is at most 2^31.
+  EXPECT_THROW(SpscQueue<char>((std::size_t{1} << 31) + 1), std::length_error);
 }
 
 TEST(SpscQueue, IndicesAndSlotsAreOnSeparateCacheLines) {
@@ -137,9 +147,16 @@ TEST(SpscQueue, WrapsAroundManyTimesKeepingFifoOrder) {
   EXPECT_GT(next_in, 1000);
 }
 
+TEST(SpscQueue, SlotIsTheElementPlusAFourByteTurn) {
+  EXPECT_EQ(SpscQueue<int>::slot_bytes(), 8u);
+  EXPECT_EQ(SpscQueue<char>::slot_bytes(), 8u);
+  EXPECT_EQ(SpscQueue<std::uint64_t>::slot_bytes(), 16u);
+}
+
 TEST(SpscQueue, ReleaseBatchIsOneCacheLineOfSlotsAtMostAQuarterOfTheRing) {
-  EXPECT_EQ(SpscQueue<int>(1024).release_batch(), kCacheLineBytes / sizeof(int));
-  EXPECT_EQ(SpscQueue<char>(4096).release_batch(), kCacheLineBytes);
+  EXPECT_EQ(SpscQueue<int>(1024).release_batch(), kCacheLineBytes / SpscQueue<int>::slot_bytes());
+  EXPECT_EQ(SpscQueue<int>(1024).release_batch(), 8u);
+  EXPECT_EQ(SpscQueue<char>(4096).release_batch(), 8u);
   EXPECT_EQ(SpscQueue<int>(16).release_batch(), 4u);
   EXPECT_EQ(SpscQueue<int>(4).release_batch(), 1u);
   EXPECT_EQ(SpscQueue<int>(1).release_batch(), 1u);
@@ -196,6 +213,69 @@ TEST(SpscQueue, ConsumerThatTookEverythingHoldsNoSpace) {
   for (int i = 0; i < 5; ++i) sized.pop();
   EXPECT_TRUE(sized.empty());
   for (int i = 0; i < 1024; ++i) ASSERT_TRUE(sized.try_push(i)) << i;
+}
+
+TEST(SpscQueue, EmptyIsExactForTheConsumerWhileTheReadIndexLags) {
+  SpscQueue<int> queue(1024);
+  const std::size_t batch = queue.release_batch();
+  ASSERT_GT(batch, 3u);
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(queue.try_push(i));
+  // Two pops with more elements behind them: the published read index may lag, but the
+  // queue is not empty and size_approx() over-counts by less than one release batch.
+  queue.pop();
+  queue.pop();
+  EXPECT_FALSE(queue.empty());
+  EXPECT_GE(queue.size_approx(), 3u);
+  EXPECT_LE(queue.size_approx(), 3u + batch - 1);
+  for (int i = 2; i < 5; ++i) {
+    EXPECT_FALSE(queue.empty()) << i;
+    ASSERT_NE(queue.front(), nullptr);
+    EXPECT_EQ(*queue.front(), i);
+    queue.pop();
+  }
+  EXPECT_TRUE(queue.empty());
+  EXPECT_EQ(queue.size_approx(), 0u);
+  EXPECT_EQ(queue.front(), nullptr);
+  // A push after the consumer emptied the ring is seen at once.
+  ASSERT_TRUE(queue.try_push(42));
+  EXPECT_FALSE(queue.empty());
+  EXPECT_EQ(queue.size_approx(), 1u);
+}
+
+TEST(SpscQueue, TryPopMovesTheFrontOutAndPops) {
+  SpscQueue<std::unique_ptr<int>> queue(4);
+  auto out = std::make_unique<int>(-1);
+  EXPECT_FALSE(queue.try_pop(out));
+  ASSERT_NE(out, nullptr);  // untouched when empty
+  EXPECT_EQ(*out, -1);
+  for (int i = 0; i < 4; ++i) ASSERT_TRUE(queue.try_push(std::make_unique<int>(i)));
+  EXPECT_FALSE(queue.try_push(std::make_unique<int>(99)));
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_TRUE(queue.try_pop(out)) << i;
+    ASSERT_NE(out, nullptr);
+    EXPECT_EQ(*out, i);
+  }
+  EXPECT_TRUE(queue.empty());
+  EXPECT_FALSE(queue.try_pop(out));
+  EXPECT_EQ(*out, 3);
+  // The freed slots are the producer's again.
+  for (int i = 0; i < 4; ++i) ASSERT_TRUE(queue.try_push(std::make_unique<int>(i)));
+}
+
+TEST(SpscQueue, TryPopDestroysEachElementOnce) {
+  Tracked::reset_counters();
+  {
+    SpscQueue<Tracked> queue(8);
+    for (std::uint64_t i = 0; i < 6; ++i) ASSERT_TRUE(queue.try_push(i));
+    Tracked out(std::uint64_t{100});
+    for (std::uint64_t i = 0; i < 4; ++i) {
+      ASSERT_TRUE(queue.try_pop(out));
+      EXPECT_EQ(out.value, i);
+    }
+    EXPECT_EQ(Tracked::live(), 2 + 1);  // two in the queue, plus `out`
+  }
+  EXPECT_EQ(Tracked::live(), 0);
+  EXPECT_EQ(Tracked::bad_destructions.load(), 0);
 }
 
 TEST(SpscQueue, CapacityOneWorks) {
@@ -283,27 +363,36 @@ TEST(SpscQueue, TwoThreadStressKeepsOrderAndLifetimes) {
 
 // A ring larger than the release batch with a consumer that stops after fewer pops than a
 // batch, waits for the producer, and so on: the producer blocked on "full" must always get the
-// space (no lost wake-up of free slots), and every element arrives once, in order.
-TEST(SpscQueue, TwoThreadStressWithBatchedReleaseMakesProgress) {
+// space (no lost wake-up of free slots), and every element arrives once, in order. Run with
+// Tracked (24-byte slots: a release batch of 2) and with ints (a batch of 8).
+std::uint64_t value_of(const Tracked& item) {
+  return item.tag == Tracked::kAliveTag ? item.value : ~std::uint64_t{0};
+}
+std::uint64_t value_of(std::uint32_t item) {
+  return item;
+}
+
+template <typename Element>
+void stress_with_short_bursts(std::size_t min_release_batch, std::uint64_t items) {
   Tracked::reset_counters();
-  constexpr std::uint64_t kItems = kStressItems / 10;
   std::uint64_t received = 0;
   std::uint64_t out_of_order = 0;
   {
-    SpscQueue<Tracked> queue(256);
-    ASSERT_GT(queue.release_batch(), 2u);
-    std::thread producer([&queue] {
-      for (std::uint64_t i = 0; i < kItems; ++i) {
+    SpscQueue<Element> queue(256);
+    ASSERT_GE(queue.release_batch(), min_release_batch);
+    std::thread producer([&queue, items] {
+      for (std::uint64_t i = 0; i < items; ++i) {
         while (!queue.try_push(i)) std::this_thread::yield();
       }
     });
-    while (received < kItems) {
+    const std::uint64_t longest_burst = queue.release_batch() - 1;
+    while (received < items) {
       // Pop a short burst (1..release_batch-1), then yield so the producer can refill.
-      const std::uint64_t burst = 1 + received % (queue.release_batch() - 1);
-      for (std::uint64_t i = 0; i < burst && received < kItems; ++i) {
-        Tracked* item = queue.front();
+      const std::uint64_t burst = 1 + received % longest_burst;
+      for (std::uint64_t i = 0; i < burst && received < items; ++i) {
+        Element* item = queue.front();
         if (item == nullptr) break;
-        if (item->value != received || item->tag != Tracked::kAliveTag) ++out_of_order;
+        if (value_of(*item) != received) ++out_of_order;
         queue.pop();
         ++received;
       }
@@ -312,10 +401,83 @@ TEST(SpscQueue, TwoThreadStressWithBatchedReleaseMakesProgress) {
     producer.join();
     EXPECT_TRUE(queue.empty());
   }
-  EXPECT_EQ(received, kItems);
+  EXPECT_EQ(received, items);
   EXPECT_EQ(out_of_order, 0u);
   EXPECT_EQ(Tracked::live(), 0);
   EXPECT_EQ(Tracked::bad_destructions.load(), 0);
+}
+
+TEST(SpscQueue, TwoThreadStressWithBatchedReleaseMakesProgress) {
+  // Tracked bursts are single pops (one yield each), so fewer items.
+  stress_with_short_bursts<Tracked>(2, kStressItems / 50);
+  stress_with_short_bursts<std::uint32_t>(8, kStressItems / 10);
+}
+
+// The fused consumer path: every element arrives once and in order, and lifetimes balance.
+TEST(SpscQueue, TwoThreadStressWithTryPopKeepsOrderAndLifetimes) {
+  Tracked::reset_counters();
+  std::uint64_t out_of_order = 0;
+  {
+    SpscQueue<Tracked> queue(64);
+    std::thread producer([&queue] {
+      for (std::uint64_t i = 0; i < kStressItems; ++i) {
+        while (!queue.try_push(i)) std::this_thread::yield();
+      }
+    });
+    Tracked out(std::uint64_t{0});
+    for (std::uint64_t received = 0; received < kStressItems;) {
+      if (!queue.try_pop(out)) {
+        std::this_thread::yield();
+        continue;
+      }
+      if (out.value != received || out.tag != Tracked::kAliveTag) ++out_of_order;
+      ++received;
+    }
+    producer.join();
+    EXPECT_TRUE(queue.empty());
+  }
+  EXPECT_EQ(out_of_order, 0u);
+  EXPECT_EQ(Tracked::constructed.load(), static_cast<std::int64_t>(kStressItems + 1));
+  EXPECT_EQ(Tracked::live(), 0);
+  EXPECT_EQ(Tracked::bad_destructions.load(), 0);
+}
+
+// empty() and size_approx() from a third thread while the two sides run: never an impossible
+// value (a size above the capacity, or an underflow).
+TEST(SpscQueue, ObserverThreadSeesPlausibleSnapshots) {
+  SpscQueue<int> queue(16);
+  constexpr int kItems = static_cast<int>(kStressItems / 10);
+  std::atomic<bool> done{false};
+  std::uint64_t impossible = 0;
+  std::thread observer([&] {
+    while (!done.load(std::memory_order_acquire)) {
+      const std::size_t size = queue.size_approx();
+      if (size > queue.capacity()) ++impossible;
+      (void)queue.empty();
+      std::this_thread::yield();
+    }
+  });
+  std::thread producer([&queue] {
+    for (int i = 0; i < kItems; ++i) {
+      while (!queue.try_push(i)) std::this_thread::yield();
+    }
+  });
+  int expected = 0;
+  int value = 0;
+  while (expected < kItems) {
+    if (!queue.try_pop(value)) {
+      std::this_thread::yield();
+      continue;
+    }
+    EXPECT_EQ(value, expected);
+    ++expected;
+  }
+  producer.join();
+  done.store(true, std::memory_order_release);
+  observer.join();
+  EXPECT_EQ(impossible, 0u);
+  EXPECT_TRUE(queue.empty());
+  EXPECT_EQ(queue.size_approx(), 0u);
 }
 
 }  // namespace
