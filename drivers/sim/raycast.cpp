@@ -9,6 +9,10 @@
 // only skips cells whose maximum lies below the ray.
 #include <algorithm>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "world.hpp"
 
 namespace alight::drivers::sim {
@@ -105,25 +109,51 @@ float World::tile_top(const float o[3], const float corner_dirs[4][3]) const {
     slice_m = std::max(static_cast<float>(kSliceCells) / run, slice_m / kMaxSlices);
   float z_b = std::min(zmax_ + 1e-3f, o[2]);
   if (z_b <= zlo) return zmax_;  // camera below the map's lowest point: no bound
-  while (z_b > zlo) {
-    const float z_a = std::max(zlo, z_b - slice_m);
-    float bx0 = kInf, by0 = kInf, bx1 = -kInf, by1 = -kInf;
+  // The corner rays' grid positions at height z (t clamped at 0: a corner above the camera's
+  // height sits at the camera); the top of a slice is the bottom of the one above it.
+  float px[4], py[4];
+  auto corners_at = [&](float z, float* gx, float* gy) {
+#if defined(__SSE2__)
+    const __m128 inv = _mm_loadu_ps(inv_dz);
+    const __m128 t = _mm_max_ps(_mm_mul_ps(_mm_set1_ps(z - o[2]), inv), _mm_setzero_ps());
+    const __m128 dx =
+        _mm_set_ps(corner_dirs[3][0], corner_dirs[2][0], corner_dirs[1][0], corner_dirs[0][0]);
+    const __m128 dy =
+        _mm_set_ps(corner_dirs[3][1], corner_dirs[2][1], corner_dirs[1][1], corner_dirs[0][1]);
+    const __m128 ic = _mm_set1_ps(inv_cell_);
+    _mm_storeu_ps(gx, _mm_mul_ps(_mm_sub_ps(_mm_add_ps(_mm_set1_ps(o[0]), _mm_mul_ps(t, dx)),
+                                            _mm_set1_ps(x0f_)),
+                                 ic));
+    _mm_storeu_ps(gy, _mm_mul_ps(_mm_sub_ps(_mm_add_ps(_mm_set1_ps(o[1]), _mm_mul_ps(t, dy)),
+                                            _mm_set1_ps(y0f_)),
+                                 ic));
+#else
     for (int k = 0; k < 4; ++k) {
       const float* d = corner_dirs[k];
-      for (const float z : {z_a, z_b}) {
-        const float t = std::max(0.f, (z - o[2]) * inv_dz[k]);
-        const float gx = (o[0] + t * d[0] - x0f_) * inv_cell_;
-        const float gy = (o[1] + t * d[1] - y0f_) * inv_cell_;
-        bx0 = std::min(bx0, gx);
-        bx1 = std::max(bx1, gx);
-        by0 = std::min(by0, gy);
-        by1 = std::max(by1, gy);
-      }
+      const float t = std::max(0.f, (z - o[2]) * inv_dz[k]);
+      gx[k] = (o[0] + t * d[0] - x0f_) * inv_cell_;
+      gy[k] = (o[1] + t * d[1] - y0f_) * inv_cell_;
+    }
+#endif
+  };
+  corners_at(z_b, px, py);
+  while (z_b > zlo) {
+    const float z_a = std::max(zlo, z_b - slice_m);
+    float qx[4], qy[4];
+    corners_at(z_a, qx, qy);
+    float bx0 = kInf, by0 = kInf, bx1 = -kInf, by1 = -kInf;
+    for (int k = 0; k < 4; ++k) {
+      bx0 = std::min(bx0, std::min(px[k], qx[k]));
+      bx1 = std::max(bx1, std::max(px[k], qx[k]));
+      by0 = std::min(by0, std::min(py[k], qy[k]));
+      by1 = std::max(by1, std::max(py[k], qy[k]));
     }
     // One cell of margin covers the rounding of the corner rays against the pixels' own.
     const float h = max_height_in_box(bx0 - 1.f, by0 - 1.f, bx1 + 1.f, by1 + 1.f);
     if (h >= z_a) return std::min(h, z_b);  // the first slice where a ray may meet the map
     z_b = z_a;
+    std::copy(qx, qx + 4, px);
+    std::copy(qy, qy + 4, py);
   }
   return -1e30f;  // every slice passes above the heights under it: no ray hits the map
 }
@@ -141,6 +171,22 @@ bool World::cast(float ox, float oy, float oz, float dx, float dy, float dz, flo
 int World::cast_short(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
                       Hit* hit) const {
   const float gx = (ox - x0f_) * inv_cell_, gy = (oy - y0f_) * inv_cell_;
+  ShortRays r;
+  setup_short(gx, gy, oz, dx, dy, dz, z_top, &r, 0);
+  if (r.mode[0] == 0) return 0;
+  return march_short(ox, oy, oz, gx, gy, dx, dy, dz, r, 0, hit);
+}
+
+void World::setup_short(float gx, float gy, float oz, float dx, float dy, float dz, float z_top,
+                        ShortRays* r, int k) const {
+  if (z_top < zmin_) {
+    r->mode[k] = 0;
+    return;
+  }
+  if (!(dz < 0.f)) {
+    r->mode[k] = 2;
+    return;
+  }
   const float gdx = dx * inv_cell_, gdy = dy * inv_cell_;
   const float inv_gdx = gdx != 0.f ? 1.f / gdx : kInf;
   const float inv_gdy = gdy != 0.f ? 1.f / gdy : kInf;
@@ -157,16 +203,152 @@ int World::cast_short(float ox, float oy, float oz, float dx, float dy, float dz
   };
   const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
   if (!slab(gx, gdx, inv_gdx, static_cast<float>(ncx)) ||
-      !slab(gy, gdy, inv_gdy, static_cast<float>(ncy)))
-    return 0;
-  int i = std::clamp(floor_int(gx + t0 * gdx), 0, ncx - 1);
-  int j = std::clamp(floor_int(gy + t0 * gdy), 0, ncy - 1);
+      !slab(gy, gdy, inv_gdy, static_cast<float>(ncy))) {
+    r->mode[k] = 0;
+    return;
+  }
+  const int i = std::clamp(floor_int(gx + t0 * gdx), 0, ncx - 1);
+  const int j = std::clamp(floor_int(gy + t0 * gdy), 0, ncy - 1);
   Axis ax, ay;
   ax.init(gx, gdx, inv_gdx, t0, i);
   ay.init(gy, gdy, inv_gdy, t0, j);
-  float sa = t0, fa = 0.f;
-  bool have_fa = false;
-  for (int step = 0; step < kShortCells; ++step) {
+  r->mode[k] = 1;
+  r->gdx[k] = gdx;
+  r->gdy[k] = gdy;
+  r->t0[k] = t0;
+  r->t1[k] = t1;
+  r->i[k] = i;
+  r->j[k] = j;
+  r->x_step[k] = ax.step;
+  r->x_next[k] = ax.t_next;
+  r->x_delta[k] = ax.t_delta;
+  r->y_step[k] = ay.step;
+  r->y_next[k] = ay.t_next;
+  r->y_delta[k] = ay.t_delta;
+  r->fa[k] = 0.f;
+  r->have_fa[k] = 0;
+  r->steps[k] = 0;
+}
+
+#if defined(__SSE2__)
+namespace {
+// Lane-wise equivalents of the scalar expressions in setup_short: std::min(a, b) is
+// (b < a) ? b : a = _mm_min_ps(b, a), std::max(a, b) is (a < b) ? b : a = _mm_max_ps(b, a).
+inline __m128 select(__m128 mask, __m128 a, __m128 b) {
+  return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
+}
+inline __m128i select(__m128i mask, __m128i a, __m128i b) {
+  return _mm_or_si128(_mm_and_si128(mask, a), _mm_andnot_si128(mask, b));
+}
+inline __m128i floor_int4(__m128 v) {
+  const __m128i i = _mm_cvttps_epi32(v);
+  // (v < float(i)) ? i - 1 : i; the mask is -1 where true.
+  return _mm_add_epi32(i, _mm_castps_si128(_mm_cmplt_ps(v, _mm_cvtepi32_ps(i))));
+}
+inline __m128i clamp4(__m128i v, int lo, int hi) {
+  const __m128i vlo = _mm_set1_epi32(lo), vhi = _mm_set1_epi32(hi);
+  v = select(_mm_cmplt_epi32(v, vlo), vlo, v);
+  return select(_mm_cmpgt_epi32(v, vhi), vhi, v);
+}
+// Axis::init for four rays.
+inline void axis_init4(float origin, __m128 dir, __m128 inv_dir, __m128 t, __m128i cell,
+                       __m128i* step, __m128* t_next, __m128* t_delta) {
+  const __m128 zero = _mm_setzero_ps(), inf = _mm_set1_ps(kInf), vo = _mm_set1_ps(origin);
+  const __m128 pos = _mm_cmpgt_ps(dir, zero), neg = _mm_cmplt_ps(dir, zero);
+  const __m128 next_pos =
+      _mm_mul_ps(_mm_sub_ps(_mm_cvtepi32_ps(_mm_add_epi32(cell, _mm_set1_epi32(1))), vo), inv_dir);
+  const __m128 next_neg = _mm_mul_ps(_mm_sub_ps(_mm_cvtepi32_ps(cell), vo), inv_dir);
+  const __m128 neg_inv = _mm_xor_ps(inv_dir, _mm_set1_ps(-0.f));
+  __m128 tn = select(pos, next_pos, select(neg, next_neg, inf));
+  *t_delta = select(pos, inv_dir, select(neg, neg_inv, inf));
+  *step = _mm_sub_epi32(_mm_and_si128(_mm_castps_si128(pos), _mm_set1_epi32(1)),
+                        _mm_and_si128(_mm_castps_si128(neg), _mm_set1_epi32(1)));
+  *t_next = select(_mm_cmplt_ps(tn, t), t, tn);
+}
+}  // namespace
+#endif
+
+void World::setup_short4(float gx, float gy, float oz, const float* dx, const float* dy,
+                         const float* dz, const float* z_top, ShortRays* r, int k) const {
+#if defined(__SSE2__)
+  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.f), inf = _mm_set1_ps(kInf);
+  const __m128 vdx = _mm_loadu_ps(dx + k), vdy = _mm_loadu_ps(dy + k), vdz = _mm_loadu_ps(dz + k);
+  const __m128 vtop = _mm_loadu_ps(z_top + k);
+  const __m128 ic = _mm_set1_ps(inv_cell_);
+  const __m128 gdx = _mm_mul_ps(vdx, ic), gdy = _mm_mul_ps(vdy, ic);
+  const __m128 gdx_zero = _mm_cmpeq_ps(gdx, zero), gdy_zero = _mm_cmpeq_ps(gdy, zero);
+  const __m128 inv_gdx = select(gdx_zero, inf, _mm_div_ps(one, gdx));
+  const __m128 inv_gdy = select(gdy_zero, inf, _mm_div_ps(one, gdy));
+  const __m128 inv_dz = _mm_div_ps(one, vdz);
+  const __m128 voz = _mm_set1_ps(oz);
+  __m128 t0 = _mm_mul_ps(
+      _mm_sub_ps(_mm_add_ps(_mm_min_ps(_mm_set1_ps(zmax_), vtop), _mm_set1_ps(1e-3f)), voz),
+      inv_dz);
+  t0 = _mm_max_ps(t0, _mm_set1_ps(1e-4f));
+  __m128 t1 = _mm_mul_ps(_mm_sub_ps(_mm_set1_ps(zmin_ - 1e-3f), voz), inv_dz);
+  const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
+  // The slab test of setup_short, lane-wise; a ray along the axis keeps t0, t1.
+  auto slab = [&](float o, __m128 d_zero, __m128 inv_d, float hi) {
+    const __m128 ta = _mm_mul_ps(_mm_set1_ps(-o), inv_d);
+    const __m128 tb = _mm_mul_ps(_mm_set1_ps(hi - o), inv_d);
+    const __m128 swap = _mm_cmpgt_ps(ta, tb);
+    const __m128 lo = select(swap, tb, ta), up = select(swap, ta, tb);
+    t0 = select(d_zero, t0, _mm_max_ps(lo, t0));
+    t1 = select(d_zero, t1, _mm_min_ps(up, t1));
+    const __m128 inside = (o >= 0.f && o <= hi) ? _mm_castsi128_ps(_mm_set1_epi32(-1)) : zero;
+    return select(d_zero, inside, _mm_cmple_ps(t0, t1));
+  };
+  const __m128 pass_x = slab(gx, gdx_zero, inv_gdx, static_cast<float>(ncx));
+  const __m128 pass_y = slab(gy, gdy_zero, inv_gdy, static_cast<float>(ncy));
+  const __m128 vgx = _mm_set1_ps(gx), vgy = _mm_set1_ps(gy);
+  const __m128i i = clamp4(floor_int4(_mm_add_ps(vgx, _mm_mul_ps(t0, gdx))), 0, ncx - 1);
+  const __m128i j = clamp4(floor_int4(_mm_add_ps(vgy, _mm_mul_ps(t0, gdy))), 0, ncy - 1);
+  __m128i x_step, y_step;
+  __m128 x_next, x_delta, y_next, y_delta;
+  axis_init4(gx, gdx, inv_gdx, t0, i, &x_step, &x_next, &x_delta);
+  axis_init4(gy, gdy, inv_gdy, t0, j, &y_step, &y_next, &y_delta);
+  // mode: 0 when the tile misses the map or a slab fails, 2 when the ray does not descend.
+  const __m128i miss = _mm_castps_si128(_mm_cmplt_ps(vtop, _mm_set1_ps(zmin_)));
+  const __m128i descends = _mm_castps_si128(_mm_cmplt_ps(vdz, zero));
+  const __m128i pass = _mm_castps_si128(_mm_and_ps(pass_x, pass_y));
+  const __m128i mode = _mm_andnot_si128(
+      miss, select(descends, _mm_and_si128(pass, _mm_set1_epi32(1)), _mm_set1_epi32(2)));
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->mode + k), mode);
+  _mm_storeu_ps(r->gdx + k, gdx);
+  _mm_storeu_ps(r->gdy + k, gdy);
+  _mm_storeu_ps(r->t0 + k, t0);
+  _mm_storeu_ps(r->t1 + k, t1);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->i + k), i);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->j + k), j);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->x_step + k), x_step);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->y_step + k), y_step);
+  _mm_storeu_ps(r->x_next + k, x_next);
+  _mm_storeu_ps(r->x_delta + k, x_delta);
+  _mm_storeu_ps(r->y_next + k, y_next);
+  _mm_storeu_ps(r->y_delta + k, y_delta);
+  _mm_storeu_ps(r->fa + k, zero);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->have_fa + k), _mm_setzero_si128());
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->steps + k), _mm_setzero_si128());
+#else
+  for (int l = k; l < k + 4; ++l) setup_short(gx, gy, oz, dx[l], dy[l], dz[l], z_top[l], r, l);
+#endif
+}
+
+inline int World::march_short(float ox, float oy, float oz, float gx, float gy, float dx, float dy,
+                              float dz, const ShortRays& r, int k, Hit* hit) const {
+  const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
+  const float gdx = r.gdx[k], gdy = r.gdy[k], t1 = r.t1[k];
+  int i = r.i[k], j = r.j[k];
+  Axis ax, ay;
+  ax.step = r.x_step[k];
+  ax.t_next = r.x_next[k];
+  ax.t_delta = r.x_delta[k];
+  ay.step = r.y_step[k];
+  ay.t_next = r.y_next[k];
+  ay.t_delta = r.y_delta[k];
+  float sa = r.t0[k], fa = r.fa[k];
+  bool have_fa = r.have_fa[k] != 0;
+  for (int step = r.steps[k]; step < kShortCells; ++step) {
     const float sb = std::min(std::min(ax.t_next, ay.t_next), t1);
     const float cmax = cell_max_[static_cast<std::size_t>(j) * ncx + i];
     const float zsa = oz + sa * dz, zsb = oz + sb * dz;
@@ -204,6 +386,178 @@ int World::cast_short(float ox, float oy, float oz, float dx, float dy, float dz
     sa = sb;
   }
   return -1;  // a long march: the hierarchical caster skips the empty blocks
+}
+
+void World::march4(const float o[3], float gx, float gy, const float* dx, const float* dy,
+                   const float* dz, ShortRays* r, int k, Hit* hits) const {
+#if defined(__SSE2__)
+  // march_short's loop body, lane-wise, for the lanes still marching (mask `active`).
+  const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
+  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.f);
+  const __m128i izero = _mm_setzero_si128();
+  auto load_i = [&](const std::int32_t* p) {
+    return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + k));
+  };
+  auto clamp01_4 = [&](__m128 v) {
+    return select(_mm_cmplt_ps(v, zero), zero, select(_mm_cmpgt_ps(v, one), one, v));
+  };
+  const float oz = o[2];
+  const __m128 voz = _mm_set1_ps(oz), vgx = _mm_set1_ps(gx), vgy = _mm_set1_ps(gy);
+  const __m128 vdz = _mm_loadu_ps(dz + k);
+  const __m128 gdx = _mm_loadu_ps(r->gdx + k), gdy = _mm_loadu_ps(r->gdy + k);
+  const __m128 t1 = _mm_loadu_ps(r->t1 + k);
+  const __m128 x_delta = _mm_loadu_ps(r->x_delta + k), y_delta = _mm_loadu_ps(r->y_delta + k);
+  const __m128i x_step = load_i(r->x_step), y_step = load_i(r->y_step);
+  __m128i i = load_i(r->i), j = load_i(r->j);
+  __m128 x_next = _mm_loadu_ps(r->x_next + k), y_next = _mm_loadu_ps(r->y_next + k);
+  __m128 sa = _mm_loadu_ps(r->t0 + k), fa = zero;
+  __m128 have_fa = zero;
+  __m128 active = _mm_castsi128_ps(_mm_cmpeq_epi32(load_i(r->mode), _mm_set1_epi32(1)));
+  __m128 hit_mask = zero, miss_mask = zero;
+  alignas(16) float hit_t[4], hit_fx[4], hit_fy[4];
+  alignas(16) std::int32_t hit_i[4], hit_j[4];
+  int steps = 0;
+  for (; steps < kLockstepCells && _mm_movemask_ps(active) != 0; ++steps) {
+    const __m128 sb = _mm_min_ps(t1, _mm_min_ps(y_next, x_next));
+    alignas(16) std::int32_t ci[4], cj[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(ci), i);
+    _mm_store_si128(reinterpret_cast<__m128i*>(cj), j);
+    const int lanes = _mm_movemask_ps(active);
+    alignas(16) float cmax[4], h00[4], h10[4], h01[4], h11[4];
+    for (int l = 0; l < 4; ++l) {
+      // Finished lanes may sit outside the map: read a valid cell for them.
+      const std::size_t cell = (lanes >> l) & 1 ? static_cast<std::size_t>(cj[l]) * ncx + ci[l] : 0;
+      const std::size_t vertex =
+          (lanes >> l) & 1 ? static_cast<std::size_t>(cj[l]) * nx_ + ci[l] : 0;
+      cmax[l] = cell_max_[cell];
+      h00[l] = h_[vertex];
+      h10[l] = h_[vertex + 1];
+      h01[l] = h_[vertex + nx_];
+      h11[l] = h_[vertex + nx_ + 1];
+    }
+    const __m128 zsa = _mm_add_ps(voz, _mm_mul_ps(sa, vdz));
+    const __m128 zsb = _mm_add_ps(voz, _mm_mul_ps(sb, vdz));
+    const __m128 below = _mm_and_ps(active, _mm_cmple_ps(zsb, _mm_load_ps(cmax)));
+    if (_mm_movemask_ps(below) != 0) {
+      const __m128 a00 = _mm_load_ps(h00), a10 = _mm_load_ps(h10);
+      const __m128 a01 = _mm_load_ps(h01), a11 = _mm_load_ps(h11);
+      const __m128 fi = _mm_cvtepi32_ps(i), fj = _mm_cvtepi32_ps(j);
+      auto f_at = [&](__m128 s, __m128 z) {
+        const __m128 u = clamp01_4(_mm_sub_ps(_mm_add_ps(vgx, _mm_mul_ps(s, gdx)), fi));
+        const __m128 v = clamp01_4(_mm_sub_ps(_mm_add_ps(vgy, _mm_mul_ps(s, gdy)), fj));
+        const __m128 a = _mm_add_ps(a00, _mm_mul_ps(_mm_sub_ps(a10, a00), u));
+        const __m128 b = _mm_add_ps(a01, _mm_mul_ps(_mm_sub_ps(a11, a01), u));
+        return _mm_sub_ps(z, _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), v)));
+      };
+      const __m128 fa_now = select(have_fa, fa, f_at(sa, zsa));
+      const __m128 fb = f_at(sb, zsb);
+      const __m128 fa_low = _mm_cmple_ps(fa_now, zero);
+      const __m128 hit = _mm_and_ps(below, _mm_or_ps(fa_low, _mm_cmple_ps(fb, zero)));
+      if (_mm_movemask_ps(hit) != 0) {
+        const __m128 w = select(fa_low, zero, _mm_div_ps(fa_now, _mm_sub_ps(fa_now, fb)));
+        const __m128 t = _mm_add_ps(sa, _mm_mul_ps(_mm_sub_ps(sb, sa), w));
+        const __m128 hfx = clamp01_4(_mm_sub_ps(_mm_add_ps(vgx, _mm_mul_ps(t, gdx)), fi));
+        const __m128 hfy = clamp01_4(_mm_sub_ps(_mm_add_ps(vgy, _mm_mul_ps(t, gdy)), fj));
+        // Each lane hits at most once: merge this step's hits into the kept values.
+        const __m128 keep = hit_mask;
+        auto merge = [&](float* dst, __m128 v) {
+          _mm_store_ps(dst, select(keep, _mm_load_ps(dst), v));
+        };
+        if (_mm_movemask_ps(keep) == 0) {
+          _mm_store_ps(hit_t, t);
+          _mm_store_ps(hit_fx, hfx);
+          _mm_store_ps(hit_fy, hfy);
+          _mm_store_si128(reinterpret_cast<__m128i*>(hit_i), i);
+          _mm_store_si128(reinterpret_cast<__m128i*>(hit_j), j);
+        } else {
+          merge(hit_t, t);
+          merge(hit_fx, hfx);
+          merge(hit_fy, hfy);
+          const __m128i ikeep = _mm_castps_si128(keep);
+          _mm_store_si128(
+              reinterpret_cast<__m128i*>(hit_i),
+              select(ikeep, _mm_load_si128(reinterpret_cast<const __m128i*>(hit_i)), i));
+          _mm_store_si128(
+              reinterpret_cast<__m128i*>(hit_j),
+              select(ikeep, _mm_load_si128(reinterpret_cast<const __m128i*>(hit_j)), j));
+        }
+        hit_mask = _mm_or_ps(hit_mask, hit);
+        active = _mm_andnot_ps(hit, active);
+      }
+      fa = select(below, fb, fa);
+      have_fa = below;
+    } else {
+      have_fa = zero;
+    }
+    // Lanes that did not hit: leave the map's depth range or step to the next cell.
+    const __m128 done = _mm_and_ps(active, _mm_cmpge_ps(sb, t1));
+    miss_mask = _mm_or_ps(miss_mask, done);
+    active = _mm_andnot_ps(done, active);
+    const __m128 step_x = _mm_cmple_ps(x_next, y_next);
+    const __m128i sx = _mm_castps_si128(step_x);
+    const __m128i ia = _mm_castps_si128(active);
+    i = _mm_add_epi32(i, _mm_and_si128(ia, select(sx, x_step, izero)));
+    j = _mm_add_epi32(j, _mm_and_si128(ia, select(sx, izero, y_step)));
+    x_next = select(active, _mm_add_ps(x_next, select(step_x, x_delta, zero)), x_next);
+    y_next = select(active, _mm_add_ps(y_next, select(step_x, zero, y_delta)), y_next);
+    const __m128i out = _mm_or_si128(
+        _mm_or_si128(_mm_cmplt_epi32(i, izero), _mm_cmpgt_epi32(i, _mm_set1_epi32(ncx - 1))),
+        _mm_or_si128(_mm_cmplt_epi32(j, izero), _mm_cmpgt_epi32(j, _mm_set1_epi32(ncy - 1))));
+    const __m128 left = _mm_and_ps(active, _mm_castsi128_ps(out));
+    miss_mask = _mm_or_ps(miss_mask, left);
+    active = _mm_andnot_ps(left, active);
+    sa = select(active, sb, sa);
+  }
+  const int hits_bits = _mm_movemask_ps(hit_mask), miss_bits = _mm_movemask_ps(miss_mask);
+  const int active_bits = _mm_movemask_ps(active);
+  if (hits_bits != 0) {
+    for (int l = 0; l < 4; ++l)
+      if ((hits_bits >> l) & 1)
+        set_hit(&hits[k + l], hit_t[l], o[0], o[1], o[2], dx[k + l], dy[k + l], dz[k + l], hit_i[l],
+                hit_j[l], hit_fx[l], hit_fy[l]);
+  }
+  alignas(16) std::int32_t mode[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(mode), load_i(r->mode));
+  for (int l = 0; l < 4; ++l) {
+    if ((hits_bits >> l) & 1) mode[l] = 3;
+    if ((miss_bits >> l) & 1) mode[l] = 4;
+  }
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->mode + k),
+                   _mm_load_si128(reinterpret_cast<const __m128i*>(mode)));
+  if (active_bits != 0) {  // march_short goes on from here
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(r->i + k), i);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(r->j + k), j);
+    _mm_storeu_ps(r->x_next + k, x_next);
+    _mm_storeu_ps(r->y_next + k, y_next);
+    _mm_storeu_ps(r->t0 + k, sa);
+    _mm_storeu_ps(r->fa + k, fa);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(r->have_fa + k), _mm_castps_si128(have_fa));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(r->steps + k), _mm_set1_epi32(steps));
+  }
+#else
+  (void)o, (void)gx, (void)gy, (void)dx, (void)dy, (void)dz, (void)r, (void)k, (void)hits;
+#endif
+}
+
+void World::cast_packet(const float o[3], const float* dx, const float* dy, const float* dz,
+                        const float* z_top, int n, Hit* hits, std::uint8_t* is_hit) const {
+  const float ox = o[0], oy = o[1], oz = o[2];
+  const float gx = (ox - x0f_) * inv_cell_, gy = (oy - y0f_) * inv_cell_;
+  ShortRays r;
+  int k = 0;
+  for (; k + 4 <= n; k += 4) {
+    setup_short4(gx, gy, oz, dx, dy, dz, z_top, &r, k);
+    march4(o, gx, gy, dx, dy, dz, &r, k, hits);
+  }
+  for (; k < n; ++k) setup_short(gx, gy, oz, dx[k], dy[k], dz[k], z_top[k], &r, k);
+  for (k = 0; k < n; ++k) {
+    int result = r.mode[k] == 3 ? 1 : 0;
+    if (r.mode[k] == 1)
+      result = march_short(ox, oy, oz, gx, gy, dx[k], dy[k], dz[k], r, k, &hits[k]);
+    if (r.mode[k] == 2 || result < 0)
+      result = cast_hierarchical(ox, oy, oz, dx[k], dy[k], dz[k], z_top[k], &hits[k]) ? 1 : 0;
+    is_hit[k] = static_cast<std::uint8_t>(result);
+  }
 }
 
 bool World::cast_hierarchical(float ox, float oy, float oz, float dx, float dy, float dz,

@@ -4,7 +4,12 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <opencv2/core.hpp>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "noise.hpp"
 #include "world.hpp"
@@ -286,6 +291,162 @@ inline SemanticClass background(const Scenario& s, float oz, float dx, float dy,
   return SemanticClass::kSky;
 }
 
+// Per-pixel passes of the renderer over a packet of n pixels of one row, four at a time with
+// SSE2 where available. Each lane performs the scalar expression's float operations in the same
+// order (no FMA: drivers/ builds with -ffp-contract=off), so both paths give the same bits.
+#if defined(__SSE2__)
+inline __m128 select4(__m128 mask, __m128 a, __m128 b) {
+  return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
+}
+inline __m128i floor_int4(__m128 v) {
+  const __m128i i = _mm_cvttps_epi32(v);
+  return _mm_add_epi32(i, _mm_castps_si128(_mm_cmplt_ps(v, _mm_cvtepi32_ps(i))));
+}
+// Low 32 bits of the lane-wise product (SSE2 has only the 32 x 32 -> 64 bit multiply).
+inline __m128i mullo4(__m128i a, __m128i b) {
+  const __m128i even = _mm_mul_epu32(a, b);
+  const __m128i odd = _mm_mul_epu32(_mm_srli_epi64(a, 32), _mm_srli_epi64(b, 32));
+  return _mm_unpacklo_epi32(_mm_shuffle_epi32(even, _MM_SHUFFLE(0, 0, 2, 0)),
+                            _mm_shuffle_epi32(odd, _MM_SHUFFLE(0, 0, 2, 0)));
+}
+inline __m128i hash_finalise4(__m128i h) {
+  h = _mm_xor_si128(h, _mm_srli_epi32(h, 16));
+  h = mullo4(h, _mm_set1_epi32(static_cast<int>(0x7feb352du)));
+  h = _mm_xor_si128(h, _mm_srli_epi32(h, 15));
+  h = mullo4(h, _mm_set1_epi32(static_cast<int>(0x846ca68bu)));
+  return _mm_xor_si128(h, _mm_srli_epi32(h, 16));
+}
+// sim::value_noise for four points.
+inline __m128 value_noise4(__m128 x, __m128 y, std::uint32_t seed) {
+  const __m128i ix = floor_int4(x), iy = floor_int4(y);
+  const __m128 three = _mm_set1_ps(3.f), two = _mm_set1_ps(2.f);
+  __m128 fx = _mm_sub_ps(x, _mm_cvtepi32_ps(ix)), fy = _mm_sub_ps(y, _mm_cvtepi32_ps(iy));
+  fx = _mm_mul_ps(_mm_mul_ps(fx, fx), _mm_sub_ps(three, _mm_mul_ps(two, fx)));
+  fy = _mm_mul_ps(_mm_mul_ps(fy, fy), _mm_sub_ps(three, _mm_mul_ps(two, fy)));
+  const __m128i kx = _mm_set1_epi32(static_cast<int>(sim::kHashX));
+  const __m128i ky = _mm_set1_epi32(static_cast<int>(sim::kHashY));
+  const __m128i hx0 = mullo4(ix, kx), hx1 = _mm_add_epi32(hx0, kx);
+  const __m128i hy0 = mullo4(iy, ky), hy1 = _mm_add_epi32(hy0, ky);
+  const __m128i hs = _mm_set1_epi32(static_cast<int>(seed * sim::kHashSeed));
+  const __m128 scale = _mm_set1_ps(1.0f / 16777216.0f);
+  auto corner = [&](__m128i a, __m128i b) {
+    const __m128i h = hash_finalise4(_mm_xor_si128(_mm_xor_si128(a, b), hs));
+    return _mm_mul_ps(_mm_cvtepi32_ps(_mm_srli_epi32(h, 8)), scale);
+  };
+  const __m128 v00 = corner(hx0, hy0), v10 = corner(hx1, hy0);
+  const __m128 v01 = corner(hx0, hy1), v11 = corner(hx1, hy1);
+  const __m128 a = _mm_add_ps(v00, _mm_mul_ps(_mm_sub_ps(v10, v00), fx));
+  const __m128 b = _mm_add_ps(v01, _mm_mul_ps(_mm_sub_ps(v11, v01), fx));
+  return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), fy));
+}
+// to_u8 for four values, stored as four bytes.
+inline void store_u8x4(__m128 v, std::uint8_t* out) {
+  const __m128 zero = _mm_setzero_ps(), top = _mm_set1_ps(255.f);
+  const __m128 r = select4(_mm_cmple_ps(v, zero), zero,
+                           select4(_mm_cmpge_ps(v, top), top, _mm_add_ps(v, _mm_set1_ps(0.5f))));
+  const __m128i i = _mm_cvttps_epi32(r);
+  const __m128i b = _mm_packus_epi16(_mm_packs_epi32(i, i), _mm_setzero_si128());
+  const int word = _mm_cvtsi128_si32(b);
+  std::memcpy(out, &word, 4);
+}
+#endif
+
+// World directions of the n pixels whose (x/z, y/z) camera rays are interleaved in ray.
+inline void ray_directions(const CameraPose& cp, const float* ray, int n, float* dx, float* dy,
+                           float* dz) {
+  int k = 0;
+#if defined(__SSE2__)
+  const __m128 r0 = _mm_set1_ps(cp.R[0]), r1 = _mm_set1_ps(cp.R[1]), r2 = _mm_set1_ps(cp.R[2]);
+  const __m128 r3 = _mm_set1_ps(cp.R[3]), r4 = _mm_set1_ps(cp.R[4]), r5 = _mm_set1_ps(cp.R[5]);
+  const __m128 r6 = _mm_set1_ps(cp.R[6]), r7 = _mm_set1_ps(cp.R[7]), r8 = _mm_set1_ps(cp.R[8]);
+  for (; k + 4 <= n; k += 4) {
+    const __m128 a = _mm_loadu_ps(ray + 2 * k), b = _mm_loadu_ps(ray + 2 * k + 4);
+    const __m128 rx = _mm_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0));
+    const __m128 ry = _mm_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1));
+    _mm_storeu_ps(dx + k, _mm_add_ps(_mm_add_ps(_mm_mul_ps(r0, rx), _mm_mul_ps(r1, ry)), r2));
+    _mm_storeu_ps(dy + k, _mm_add_ps(_mm_add_ps(_mm_mul_ps(r3, rx), _mm_mul_ps(r4, ry)), r5));
+    _mm_storeu_ps(dz + k, _mm_add_ps(_mm_add_ps(_mm_mul_ps(r6, rx), _mm_mul_ps(r7, ry)), r8));
+  }
+#endif
+  for (; k < n; ++k) {
+    const float rx = ray[2 * k], ry = ray[2 * k + 1];
+    dx[k] = cp.R[0] * rx + cp.R[1] * ry + cp.R[2];
+    dy[k] = cp.R[3] * rx + cp.R[4] * ry + cp.R[5];
+    dz[k] = cp.R[6] * rx + cp.R[7] * ry + cp.R[8];
+  }
+}
+
+// detail() at the n points (x, y, z)[k].
+inline void details(const float* x, const float* y, const float* z, int n, std::uint32_t seed,
+                    float* out) {
+  int k = 0;
+#if defined(__SSE2__)
+  const __m128 c60 = _mm_set1_ps(60.f), c37 = _mm_set1_ps(37.f), c41 = _mm_set1_ps(41.f);
+  for (; k + 4 <= n; k += 4) {
+    const __m128 vx = _mm_loadu_ps(x + k), vy = _mm_loadu_ps(y + k), vz = _mm_loadu_ps(z + k);
+    const __m128 nx = _mm_add_ps(_mm_mul_ps(vx, c60), _mm_mul_ps(vz, c37));
+    const __m128 ny = _mm_sub_ps(_mm_mul_ps(vy, c60), _mm_mul_ps(vz, c41));
+    const __m128 v = value_noise4(nx, ny, seed);
+    _mm_storeu_ps(out + k, _mm_add_ps(_mm_set1_ps(0.78f), _mm_mul_ps(_mm_set1_ps(0.44f), v)));
+  }
+#endif
+  for (; k < n; ++k) {
+    sim::Hit h;
+    h.x = x[k];
+    h.y = y[k];
+    h.z = z[k];
+    out[k] = detail(h, seed);
+  }
+}
+
+// sensor_noise() of pixels (u0 + k, v), k < n.
+inline void sensor_noises(int u0, int v, int n, std::uint32_t seed, float amplitude, float* out) {
+  int k = 0;
+#if defined(__SSE2__)
+  const __m128i base = _mm_set1_epi32(
+      static_cast<int>(static_cast<std::uint32_t>(v) * sim::kHashY ^ seed * sim::kHashSeed));
+  const __m128i kx = _mm_set1_epi32(static_cast<int>(sim::kHashX));
+  const __m128 amp = _mm_set1_ps(amplitude), s = _mm_set1_ps(2.0f / 255.0f), one = _mm_set1_ps(1.f);
+  for (; k + 4 <= n; k += 4) {
+    const __m128i u = _mm_add_epi32(_mm_set1_epi32(u0 + k), _mm_setr_epi32(0, 1, 2, 3));
+    const __m128i h = hash_finalise4(_mm_xor_si128(mullo4(u, kx), base));
+    const __m128 f = _mm_cvtepi32_ps(_mm_srli_epi32(h, 24));
+    _mm_storeu_ps(out + k, _mm_mul_ps(amp, _mm_sub_ps(_mm_mul_ps(f, s), one)));
+  }
+#endif
+  for (; k < n; ++k) out[k] = sensor_noise(u0 + k, v, seed, amplitude);
+}
+
+// out[k] = to_u8((is_hit[k] ? colour[k] * d[k] : colour[k]) + noise[k]) at out[k * stride].
+inline void compose(const float* colour, const float* d, const std::uint8_t* is_hit,
+                    const float* noise, int n, std::uint8_t* out, int stride) {
+  int k = 0;
+#if defined(__SSE2__)
+  for (; k + 4 <= n; k += 4) {
+    std::int32_t hit_word;
+    std::memcpy(&hit_word, is_hit + k, 4);
+    const __m128i hit8 = _mm_cvtsi32_si128(hit_word);
+    const __m128i hit32 =
+        _mm_unpacklo_epi16(_mm_unpacklo_epi8(hit8, _mm_setzero_si128()), _mm_setzero_si128());
+    const __m128 mask = _mm_castsi128_ps(_mm_cmpgt_epi32(hit32, _mm_setzero_si128()));
+    const __m128 c = _mm_loadu_ps(colour + k);
+    const __m128 v =
+        _mm_add_ps(select4(mask, _mm_mul_ps(c, _mm_loadu_ps(d + k)), c), _mm_loadu_ps(noise + k));
+    if (stride == 1) {
+      store_u8x4(v, out + k);
+    } else {
+      std::uint8_t b[4];
+      store_u8x4(v, b);
+      for (int l = 0; l < 4; ++l) out[(k + l) * stride] = b[l];
+    }
+  }
+#endif
+  for (; k < n; ++k) {
+    const float c = is_hit[k] ? colour[k] * d[k] : colour[k];
+    out[k * stride] = to_u8(c + noise[k]);
+  }
+}
+
 }  // namespace
 
 void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stamp_ns,
@@ -341,49 +502,77 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
           tile_tops[u0 / kTile] = w.tile_top(cp.o, corners);
         }
       }
-      const float* row_tops = tile_tops.data();
       std::uint8_t* grey_row = cam == 0 ? out.left.ptr<std::uint8_t>(v)
                                         : (cam == 1 ? out.right.ptr<std::uint8_t>(v) : nullptr);
       float* depth_row = cam == 0 ? out.depth.ptr<float>(v) : nullptr;
       std::uint8_t* rgb_row = cam == 2 ? out.rgb.ptr<std::uint8_t>(v) : nullptr;
       std::uint8_t* label_row = cam == 2 ? out.labels.ptr<std::uint8_t>(v) : nullptr;
-      for (int u = 0; u < pc.width; ++u, ray += 2) {
-        const float rx = ray[0], ry = ray[1];
-        const float dx = cp.R[0] * rx + cp.R[1] * ry + cp.R[2];
-        const float dy = cp.R[3] * rx + cp.R[4] * ry + cp.R[5];
-        const float dz = cp.R[6] * rx + cp.R[7] * ry + cp.R[8];
-        sim::Hit hit;
-        float t = 0.f, grey = 0.f, rgb[3] = {0.f, 0.f, 0.f};
-        SemanticClass cls = SemanticClass::kUnknown;
-        const float noise = sensor_noise(u, v, nseed, noise_amp);
-        const bool hit_map =
-            reference_caster_
-                ? w.cast_reference(cp.o[0], cp.o[1], cp.o[2], dx, dy, dz, &hit)
-                : w.cast(cp.o[0], cp.o[1], cp.o[2], dx, dy, dz, row_tops[u / kTile], &hit);
-        if (hit_map) {
-          t = hit.t;
-          const float d = detail(hit, tex_seed);
-          if (cam == 2) {
-            w.shade_rgb(&hit);
-            rgb[0] = hit.r * d;
-            rgb[1] = hit.g * d;
-            rgb[2] = hit.b * d;
-            cls = w.vertex_class(hit.vertex);
-          } else {
-            w.shade_grey(&hit);
-            grey = hit.grey * d;
-          }
+      // The row in packets: directions, casts, shading, texture, sensor noise, stores.
+      constexpr int kPacket = sim::World::kPacket;
+      static_assert(kPacket % kTile == 0);
+      for (int u0 = 0; u0 < pc.width; u0 += kPacket) {
+        const int n = std::min(kPacket, pc.width - u0);
+        float dx[kPacket], dy[kPacket], dz[kPacket], top[kPacket];
+        ray_directions(cp, ray_table + 2 * (static_cast<std::size_t>(v) * pc.width + u0), n, dx, dy,
+                       dz);
+        sim::Hit hits[kPacket];
+        std::uint8_t is_hit[kPacket];
+        if (reference_caster_) {
+          for (int k = 0; k < n; ++k)
+            is_hit[k] = w.cast_reference(cp.o[0], cp.o[1], cp.o[2], dx[k], dy[k], dz[k], &hits[k]);
         } else {
-          cls = background(scenario_, cp.o[2], dx, dy, dz, cp.o[0], cp.o[1], &t, &grey, rgb);
+          for (int k = 0; k < n; ++k) top[k] = tile_tops[(u0 + k) / kTile];
+          w.cast_packet(cp.o, dx, dy, dz, top, n, hits, is_hit);
         }
+        // Shaded albedo of the hits (colour[c] for channel c: grey, or r, g, b), or the
+        // background's final colour; hit points for the texture (0 for misses).
+        float colour[3][kPacket], depth[kPacket], hx[kPacket], hy[kPacket], hz[kPacket];
+        std::uint8_t cls[kPacket];
+        for (int k = 0; k < n; ++k) {
+          sim::Hit& hit = hits[k];
+          if (is_hit[k]) {
+            depth[k] = hit.t;
+            hx[k] = hit.x;
+            hy[k] = hit.y;
+            hz[k] = hit.z;
+            if (cam == 2) {
+              w.shade_rgb(&hit);
+              colour[0][k] = hit.r;
+              colour[1][k] = hit.g;
+              colour[2][k] = hit.b;
+              cls[k] = static_cast<std::uint8_t>(w.vertex_class(hit.vertex));
+            } else {
+              w.shade_grey(&hit);
+              colour[0][k] = hit.grey;
+            }
+          } else {
+            float t = 0.f, grey = 0.f, rgb[3] = {0.f, 0.f, 0.f};
+            const SemanticClass c = background(scenario_, cp.o[2], dx[k], dy[k], dz[k], cp.o[0],
+                                               cp.o[1], &t, &grey, rgb);
+            depth[k] = t;
+            hx[k] = hy[k] = hz[k] = 0.f;
+            if (cam == 2) {
+              colour[0][k] = rgb[0];
+              colour[1][k] = rgb[1];
+              colour[2][k] = rgb[2];
+              cls[k] = static_cast<std::uint8_t>(c);
+            } else {
+              colour[0][k] = grey;
+            }
+          }
+        }
+        float d[kPacket], noise[kPacket];
+        details(hx, hy, hz, n, tex_seed, d);
+        sensor_noises(u0, v, n, nseed, noise_amp, noise);
         if (cam == 2) {
-          rgb_row[3 * u + 0] = to_u8(rgb[2] + noise);  // BGR
-          rgb_row[3 * u + 1] = to_u8(rgb[1] + noise);
-          rgb_row[3 * u + 2] = to_u8(rgb[0] + noise);
-          label_row[u] = static_cast<std::uint8_t>(cls);
+          std::uint8_t* bgr = rgb_row + 3 * u0;
+          compose(colour[2], d, is_hit, noise, n, bgr + 0, 3);  // BGR
+          compose(colour[1], d, is_hit, noise, n, bgr + 1, 3);
+          compose(colour[0], d, is_hit, noise, n, bgr + 2, 3);
+          std::memcpy(label_row + u0, cls, static_cast<std::size_t>(n));
         } else {
-          grey_row[u] = to_u8(grey + noise);
-          if (depth_row) depth_row[u] = t;
+          compose(colour[0], d, is_hit, noise, n, grey_row + u0, 1);
+          if (depth_row) std::memcpy(depth_row + u0, depth, sizeof(float) * n);
         }
       }
     }

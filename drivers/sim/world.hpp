@@ -42,6 +42,12 @@ class World {
   // where the ray comes down to it.
   bool cast(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
             Hit* hit) const;
+  // cast() for n <= kPacket rays from one origin: ray k has direction (dx, dy, dz)[k] and bound
+  // z_top[k]; hits[k] and is_hit[k] (0 / 1) receive what cast() would return, bit for bit. The
+  // per-ray set-up of the short march runs four rays at a time (SSE2, same float operations).
+  static constexpr int kPacket = 64;
+  void cast_packet(const float o[3], const float* dx, const float* dy, const float* dz,
+                   const float* z_top, int n, Hit* hits, std::uint8_t* is_hit) const;
   // The plain hierarchical march from the top of the map: the reference cast() must agree with.
   bool cast_reference(float ox, float oy, float oz, float dx, float dy, float dz, Hit* hit) const {
     return cast_hierarchical(ox, oy, oz, dx, dy, dz, zmax_, hit);
@@ -83,6 +89,27 @@ class World {
   // Plain cell march for descending rays: 1 hit, 0 miss, -1 gave up after kShortCells cells.
   int cast_short(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
                  Hit* hit) const;
+  static constexpr int kLockstepCells = 4;  // cells march4 steps four rays together
+  // cast_short's state for a packet of rays: after its set-up (slabs, first cell, DDA axes), or
+  // where march4 left a ray (t0 = start of the current cell, fa = the ray's height above the map
+  // there when have_fa, steps = cells done). mode: 0 miss, 1 short march, 2 hierarchical cast
+  // (the ray does not descend), 3 hit found by march4, 4 miss found by march4.
+  struct ShortRays {
+    float gdx[kPacket], gdy[kPacket], t0[kPacket], t1[kPacket], fa[kPacket];
+    float x_next[kPacket], x_delta[kPacket], y_next[kPacket], y_delta[kPacket];
+    std::int32_t i[kPacket], j[kPacket], x_step[kPacket], y_step[kPacket], mode[kPacket];
+    std::int32_t have_fa[kPacket], steps[kPacket];
+  };
+  void setup_short(float gx, float gy, float oz, float dx, float dy, float dz, float z_top,
+                   ShortRays* r, int k) const;
+  void setup_short4(float gx, float gy, float oz, const float* dx, const float* dy, const float* dz,
+                    const float* z_top, ShortRays* r, int k) const;
+  int march_short(float ox, float oy, float oz, float gx, float gy, float dx, float dy, float dz,
+                  const ShortRays& r, int k, Hit* hit) const;
+  // The first kLockstepCells cells of march_short for rays k..k+3 at once (SSE2): finished rays
+  // get mode 3 (hit, in hits[k + l]) or 4, the others keep mode 1 with their state updated.
+  void march4(const float o[3], float gx, float gy, const float* dx, const float* dy,
+              const float* dz, ShortRays* r, int k, Hit* hits) const;
   bool cast_hierarchical(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
                          Hit* hit) const;
   void rasterize_obstacle(const Obstacle& o, int object_id);
