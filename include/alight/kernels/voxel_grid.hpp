@@ -70,13 +70,19 @@ class VoxelGrid {
     double x, y, z;
     double count;  // exact below 2^53
   };
+  struct Centroid {  // a kept voxel's output point, in insertion order before the sort
+    float x, y, z;
+    std::uint32_t rgba;
+  };
   VoxelGridConfig config_;
   bool configured_ = false;
   std::size_t table_capacity_ = 0;  // hash slots reserved (power of two)
   int table_bits_ = 0;
-  std::vector<std::uint32_t> slots_;      // hash slots: voxel id (its key in voxel_key_), ~0 free
+  int slot_id_bits_ = 1;                  // low bits of a slot holding the voxel id
+  std::vector<std::uint64_t> slots_;      // hash slots: key << slot_id_bits_ | voxel id, ~0 free
   std::vector<std::uint64_t> voxel_key_;  // packed key per voxel id (insertion order)
   std::vector<VoxelSum> voxel_sum_;
+  std::vector<Centroid> centroid_;
   std::vector<std::uint64_t> row_key_;    // organised input: previous row's voxel keys
   std::vector<std::uint32_t> row_voxel_;  // and ids, per column
   std::vector<std::array<std::uint32_t, 4>> voxel_color_;  // channel sums per voxel (has_color)
