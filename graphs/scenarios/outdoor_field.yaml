@@ -21,5 +21,8 @@ generate:
 # A 12 cm stereo baseline (ZED 2 class): at 4 m altitude and 45 degrees a 5 cm one gives
 # ~0.3 m depth noise, far above the 0.05 m roughness limit.
 rig: {mount: tilted45, stereo: {fx: 430, fy: 430, cx: 319.5, cy: 239.5, baseline_m: 0.12}}
+# Nose first (yaw: follow): the 45-degree camera sees 1.2-5.7 m ahead of the drone, so with a
+# fixed yaw the return legs look back over ground already passed and each leg's western end is
+# never seen at all (9 % of the overflown cells stayed unknown).
 path: {type: lawnmower, center: [20, 15], size: [34, 24], spacing_m: 4.0, altitude_m: 4.0,
-       speed_mps: 2.0, yaw: fixed}
+       speed_mps: 2.0, yaw: follow}
