@@ -144,16 +144,20 @@ class SpscQueue {
   [[nodiscard]] bool try_push(Args&&... args) noexcept(
       std::is_nothrow_constructible_v<T, Args&&...>) {
     static_assert(std::is_constructible_v<T, Args&&...>, "T cannot be built from these args");
+    // Fields into locals: after an acquire load the compiler would otherwise re-read them.
+    Slot* const slots = shared_.slots;
+    const std::size_t mask = shared_.mask;
     // Only this thread writes write_index, so a relaxed load sees its own latest value.
     const std::size_t write = write_index_.value.load(std::memory_order_relaxed);
-    if (write - producer_.cached_read_index > shared_.mask) {
+    if (write - producer_.cached_read_index > mask) {
       // Looks full from our stale copy: refresh it. Acquire pairs with the consumer's release
       // of the read index, so its destruction of the slot we are about to reuse happens before
       // we build in it.
-      producer_.cached_read_index = read_index_.value.load(std::memory_order_acquire);
-      if (write - producer_.cached_read_index > shared_.mask) return false;
+      const std::size_t read = read_index_.value.load(std::memory_order_acquire);
+      producer_.cached_read_index = read;
+      if (write - read > mask) return false;
     }
-    Slot& slot = shared_.slots[write & shared_.mask];
+    Slot& slot = slots[write & mask];
     ::new (static_cast<void*>(slot.storage)) T(std::forward<Args>(args)...);
     // The index first, then the turn: whoever sees the turn (the consumer) or a read index
     // derived from it (size_approx) also sees a write index that counts this element.
@@ -166,8 +170,9 @@ class SpscQueue {
   // Consumer only. The oldest element, or nullptr when the queue is empty. The pointer stays
   // valid until pop().
   [[nodiscard]] T* front() noexcept {
-    Slot& slot = shared_.slots[consumer_.read_position & shared_.mask];
-    if (slot.turn.load(std::memory_order_acquire) != turn_of(consumer_.read_position)) {
+    const std::size_t read = consumer_.read_position;
+    Slot& slot = shared_.slots[read & shared_.mask];
+    if (slot.turn.load(std::memory_order_acquire) != turn_of(read)) {
       spin_pause();  // see "Design": do not poll the producer's line at full rate
       return nullptr;
     }
@@ -177,11 +182,13 @@ class SpscQueue {
   // Consumer only. Destroys the front element. Precondition: the queue is not empty (front()
   // returned non-null, or the consumer knows the size from elsewhere).
   void pop() noexcept {
-    Slot& slot = shared_.slots[consumer_.read_position & shared_.mask];
-    assert(slot.turn.load(std::memory_order_acquire) == turn_of(consumer_.read_position) &&
+    Slot* const slots = shared_.slots;
+    const std::size_t mask = shared_.mask;
+    const std::size_t read = consumer_.read_position;
+    assert(slots[read & mask].turn.load(std::memory_order_acquire) == turn_of(read) &&
            "pop() on an empty queue: call front() first");
-    element(slot)->~T();
-    advance_read_position();
+    element(slots[read & mask])->~T();
+    advance_read_position(slots, mask, read + 1);
   }
 
   // Consumer only. Moves the front element into `out` and pops it; false, leaving `out`
@@ -189,15 +196,18 @@ class SpscQueue {
   // (front() + pop()). If T's move assignment throws, the element stays in the queue.
   [[nodiscard]] bool try_pop(T& out) noexcept(std::is_nothrow_move_assignable_v<T>) {
     static_assert(std::is_move_assignable_v<T>, "try_pop(T&) needs a move-assignable T");
-    Slot& slot = shared_.slots[consumer_.read_position & shared_.mask];
-    if (slot.turn.load(std::memory_order_acquire) != turn_of(consumer_.read_position)) {
+    Slot* const slots = shared_.slots;
+    const std::size_t mask = shared_.mask;
+    const std::size_t read = consumer_.read_position;
+    Slot& slot = slots[read & mask];
+    if (slot.turn.load(std::memory_order_acquire) != turn_of(read)) {
       spin_pause();
       return false;
     }
     T* value = element(slot);
     out = std::move(*value);
     value->~T();
-    advance_read_position();
+    advance_read_position(slots, mask, read + 1);
     return true;
   }
 
@@ -248,15 +258,14 @@ class SpscQueue {
     return std::launder(reinterpret_cast<T*>(slot.storage));
   }
 
-  // The element at read_position has been destroyed: move past it, and publish the new read
+  // The element before `next` has been destroyed: move past it, and publish the new read
   // position at a batch boundary, or when the next slot is not published yet (we have taken
   // everything we can see; a producer waiting on "full" must see the space). Release: the
   // destructions are complete before the producer may reuse their slots.
-  void advance_read_position() noexcept {
-    const std::size_t next = consumer_.read_position + 1;
+  void advance_read_position(Slot* slots, std::size_t mask, std::size_t next) noexcept {
     consumer_.read_position = next;
     if ((next & shared_.release_mask) == 0 ||
-        shared_.slots[next & shared_.mask].turn.load(std::memory_order_acquire) != turn_of(next)) {
+        slots[next & mask].turn.load(std::memory_order_acquire) != turn_of(next)) {
       read_index_.value.store(next, std::memory_order_release);
     }
   }
