@@ -10,6 +10,9 @@
 #ifdef __SSE2__
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 #ifdef ALIGHT_HAVE_TBB
 #include <tbb/blocked_range.h>
@@ -20,6 +23,21 @@ namespace alight::kernels {
 namespace {
 
 constexpr std::size_t kMaxRow = 2048;  // points per row whose keys are computed ahead (16 KiB)
+constexpr int kCacheBits = 11;         // direct-mapped cache of recent voxels: 2048 entries
+constexpr std::uint64_t kNoKey = ~std::uint64_t{0};  // key of no voxel (non-finite point)
+constexpr int kPackedBits = 21;                      // per axis: voxel coordinates in [-2^20, 2^20)
+constexpr std::int32_t kPackedBias = 1 << (kPackedBits - 1);
+constexpr std::uint64_t kPackedMask = (std::uint64_t{1} << kPackedBits) - 1;
+// Fixed-point sums: a coordinate v in the voxel of integer coordinate c (per axis) is summed
+// as round(v · (2^29 / leaf)) - c · 2^29 (the product in double, rounded to nearest even):
+// its offset in the voxel in steps of 2^-29 voxel. With |c| <= 2^20 the offset lies in
+// (-1, 2) voxels, so it fits int32 and 2^32 of them fit an int64 sum.
+constexpr int kFixedBits = 29;
+constexpr double kFixedScale = 536870912.0;  // 2^29
+constexpr double kFixedUnit = 1.0 / kFixedScale;
+// Adding 1.5 · 2^52 rounds a double below 2^51 to an integer (to nearest even, as
+// nearbyint) held in the low mantissa bits: the vector paths take its low 32 bits.
+constexpr double kRoundMagic = 6755399441055744.0;
 
 // floor(v) as int64 for finite |v| < 2^63, equal to int64(std::floor(v)) but branch-free
 // without SSE4.1's roundss (truncate, then step down where truncation rounded up).
@@ -27,6 +45,95 @@ inline std::int64_t floor_to_int64(float v) {
   const std::int64_t t = static_cast<std::int64_t>(v);
   return t - (static_cast<float>(t) > v ? 1 : 0);
 }
+
+// The hash path computes the same values four or eight at a time; all paths agree bit for
+// bit. `scaled_inv_leaf` is 2^29 / leaf.
+inline std::int64_t fixed_offset(float v, double scaled_inv_leaf, std::int64_t c) {
+  return static_cast<std::int64_t>(std::nearbyint(static_cast<double>(v) * scaled_inv_leaf)) -
+         c * (std::int64_t{1} << kFixedBits);
+}
+
+inline float fixed_centroid(std::int64_t c, std::int64_t sum, double count, double leaf) {
+  return static_cast<float>(
+      (static_cast<double>(c) + static_cast<double>(sum) * kFixedUnit / count) * leaf);
+}
+
+// Per-channel mean, truncated as PCL's CentroidPoint does.
+template <typename Sum>
+inline std::uint32_t mean_colour(const Sum* channel_sums, double count) {
+  const double inv_count = 1.0 / count;
+  std::uint32_t packed = 0;
+  for (int ch = 0; ch < 4; ++ch)
+    packed |= static_cast<std::uint32_t>(static_cast<double>(channel_sums[ch]) * inv_count)
+              << (8 * ch);
+  return packed;
+}
+
+inline std::size_t cache_slot(std::uint64_t key) {
+  return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - kCacheBits));
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define ALIGHT_VOXEL_AVX2 1
+// The hash path's key pass eight points at a time (AVX2, chosen at run time): the same
+// arithmetic as the SSE2 and scalar code (floor, then offsets by mulpd, subpd, mulpd,
+// cvtpd2dq), so the same keys and offsets bit for bit. Handles m rounded down to a multiple of
+// 8; returns non-zero when a finite point is out of the packed range.
+__attribute__((target("avx2"))) int voxel_keys_avx2(const float* const coords[3], std::size_t m,
+                                                    const float inv[3], const double inv_d[3],
+                                                    std::uint64_t* keys,
+                                                    std::int32_t* const offsets[3]) {
+  int out_of_range = 0;
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256i bias = _mm256_set1_epi32(kPackedBias);
+  const __m256d magic = _mm256_set1_pd(kRoundMagic);
+  const __m256i low_dwords = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+  for (std::size_t t = 0; t + 8 <= m; t += 8) {
+    __m256 p[3];
+    __m256 finite = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+    for (int a = 0; a < 3; ++a) {
+      p[a] = _mm256_loadu_ps(coords[a] + t);
+      finite = _mm256_and_ps(finite, _mm256_cmp_ps(_mm256_sub_ps(p[a], p[a]), zero, _CMP_EQ_OQ));
+    }
+    __m256i coord[3], above_range = _mm256_setzero_si256();
+    for (int a = 0; a < 3; ++a) {
+      const __m256 f = _mm256_mul_ps(p[a], _mm256_set1_ps(inv[a]));
+      const __m256i floored = _mm256_cvttps_epi32(_mm256_floor_ps(f));
+      coord[a] = _mm256_add_epi32(floored, bias);
+      above_range = _mm256_or_si256(above_range, coord[a]);
+      const __m256d inv_a = _mm256_set1_pd(inv_d[a]);
+      const __m256d lo =
+          _mm256_add_pd(_mm256_mul_pd(_mm256_cvtps_pd(_mm256_castps256_ps128(p[a])), inv_a), magic);
+      const __m256d hi = _mm256_add_pd(
+          _mm256_mul_pd(_mm256_cvtps_pd(_mm256_extractf128_ps(p[a], 1)), inv_a), magic);
+      const __m256i rounded = _mm256_set_m128i(
+          _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(hi), low_dwords)),
+          _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(lo), low_dwords)));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(offsets[a] + t),
+                          _mm256_sub_epi32(rounded, _mm256_slli_epi32(floored, kFixedBits)));
+    }
+    above_range =
+        _mm256_and_si256(_mm256_srli_epi32(above_range, kPackedBits), _mm256_castps_si256(finite));
+    out_of_range |= _mm256_movemask_ps(_mm256_castsi256_ps(
+                        _mm256_cmpeq_epi32(above_range, _mm256_setzero_si256()))) ^
+                    0xff;
+    const __m256i not_finite = _mm256_castps_si256(_mm256_cmp_ps(finite, zero, _CMP_EQ_OQ));
+    __m256i lo_keys = _mm256_cvtepi32_epi64(_mm256_castsi256_si128(not_finite));
+    __m256i hi_keys = _mm256_cvtepi32_epi64(_mm256_extracti128_si256(not_finite, 1));
+    for (int a = 0; a < 3; ++a) {
+      lo_keys = _mm256_or_si256(
+          lo_keys, _mm256_slli_epi64(_mm256_cvtepu32_epi64(_mm256_castsi256_si128(coord[a])),
+                                     a * kPackedBits));
+      hi_keys = _mm256_or_si256(
+          hi_keys, _mm256_slli_epi64(_mm256_cvtepu32_epi64(_mm256_extracti128_si256(coord[a], 1)),
+                                     a * kPackedBits));
+    }
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(keys + t), lo_keys);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(keys + t + 4), hi_keys);
+  }
+  return out_of_range;
+}
+#endif
 
 }  // namespace
 
@@ -97,160 +204,112 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
   index_tmp_.reserve(max_points);
   labels_scratch_.reserve(max_points);
   histogram_.resize(std::size_t{5} << 13);  // 64-bit keys: up to 5 digits of 13 bits
-  // Hash path: at most one voxel per point, table at most half full (address space only; the
-  // table in use is sized from the previous run's voxel count).
-  table_capacity_ = std::bit_ceil(std::max<std::size_t>(2 * max_points, 1024));
-  slots_.reserve(table_capacity_);
-  voxel_key_.reserve(max_points + 1);  // voxel 0: always zero (see run_hashed)
-  voxel_sum_.reserve(max_points + 1);
-  voxel_color_.reserve(max_points + 1);
-  centroid_.reserve(max_points);
+  // Hash path: at most one record per finite point (address space only: the pages touched
+  // are those of the records a run creates).
+  voxel_key_.reserve(max_points);
+  voxel_sum_.reserve(max_points);
+  voxel_color_.reserve(max_points);
   row_key_.reserve(2 * kMaxRow);
   row_voxel_.reserve(2 * kMaxRow);
-  table_bits_ = 0;
+  row_offset_.reserve(3 * kMaxRow);
+  cache_key_.reserve(std::size_t{1} << kCacheBits);
+  cache_voxel_.reserve(std::size_t{1} << kCacheBits);
   configured_ = true;
   return Status::ok();
 }
 
-namespace {
-
-constexpr std::uint64_t kFreeSlot = ~std::uint64_t{0};   // key of no voxel (non-finite point)
-constexpr std::uint64_t kEmptySlot = ~std::uint64_t{0};  // an empty hash slot
-// The first finite point's voxel coordinates must be within ±2^24 (so the biased int32
-// arithmetic of the key pass cannot wrap into range).
-constexpr float kBaseLimit = 16777216.0f;
-
-inline std::size_t slot_of(std::uint64_t key, int bits) {
-  return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - bits));
-}
-
-}  // namespace
-
-__attribute__((noinline)) void VoxelGrid::grow_table() {  // rare: kept out of the loop
-  table_bits_ += 1;
-  const std::size_t slots = std::size_t{1} << table_bits_;
-  slots_.assign(slots, kEmptySlot);
-  const std::size_t mask = slots - 1;
-  for (std::uint32_t v = 1; v < voxel_key_.size(); ++v) {
-    std::size_t s = slot_of(voxel_key_[v], table_bits_);
-    while (slots_[s] != kEmptySlot) s = (s + 1) & mask;
-    slots_[s] = (voxel_key_[v] << slot_id_bits_) | v;
-  }
-}
-
-// Inlined into the point loop (a call there spilled its registers once per lookup).
-__attribute__((always_inline)) inline std::uint32_t VoxelGrid::insert_voxel(
-    std::uint64_t packed_key, bool color) {
-  const std::size_t mask = (std::size_t{1} << table_bits_) - 1;
-  std::size_t s = slot_of(packed_key, table_bits_);
-  std::uint64_t* const slots = slots_.data();
-  const int id_bits = slot_id_bits_;
-  // A slot holds key << id_bits | voxel id: one load answers the probe.
-  for (;;) {
-    const std::uint64_t slot = slots[s];
-    if (slot == kEmptySlot) break;
-    if ((slot >> id_bits) == packed_key)
-      return static_cast<std::uint32_t>(slot & ((std::uint64_t{1} << id_bits) - 1));
-    s = (s + 1) & mask;
-  }
-  const std::uint32_t v = static_cast<std::uint32_t>(voxel_key_.size());
-  slots[s] = (packed_key << id_bits) | v;
-  // All within the capacities reserved in configure (at most one voxel per point).
-  voxel_key_.push_back(packed_key);
-  voxel_sum_.push_back({0.0, 0.0, 0.0, 0.0});
-  if (color) voxel_color_.push_back({0, 0, 0, 0});
-  // Keep the load at most 3/4 (the slot table's capacity was reserved for 1/2).
-  if (4 * voxel_key_.size() > 3 * (std::size_t{1} << table_bits_) &&
-      (std::size_t{1} << (table_bits_ + 1)) <= table_capacity_) [[unlikely]]
-    grow_table();
-  return v;
-}
-
+// The voxel of each finite point, in input order: that of the previous point, or of the
+// point above it (organised clouds: same column, previous row), or of a small direct-mapped
+// cache of recent voxels, else a new record. A voxel evicted from the cache and met again
+// gets a second record (116 of 32,921 voxels on the table scene); records of one voxel are
+// merged after the sort, exactly, because the sums are integers.
 bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   const std::size_t n_in = in.size();
   const float inv[3] = {1.0f / config_.leaf_size_m[0], 1.0f / config_.leaf_size_m[1],
                         1.0f / config_.leaf_size_m[2]};
-  // Start from a table sized for the previous run's voxels (the same scene, next frame).
-  const std::size_t expected = std::max<std::size_t>(occupied_voxels_hint_, 256);
-  table_bits_ = std::bit_width(expected + expected / 2);  // load 1/3 to 2/3 for `expected`
-  while ((std::size_t{1} << table_bits_) > table_capacity_) --table_bits_;
-  slots_.assign(std::size_t{1} << table_bits_, kEmptySlot);
-  // Voxel 0 is no voxel: its sums stay zero and are what a point continuing the previous
-  // point's voxel reads (see accumulate).
-  voxel_key_.assign(1, 0);
-  voxel_sum_.assign(1, {0.0, 0.0, 0.0, 0.0});
-  voxel_color_.assign(1, {0, 0, 0, 0});
+  const double inv_d[3] = {kFixedScale / config_.leaf_size_m[0],  // 2^29 / leaf
+                           kFixedScale / config_.leaf_size_m[1],
+                           kFixedScale / config_.leaf_size_m[2]};
+  voxel_key_.clear();
+  voxel_sum_.clear();
+  voxel_color_.clear();
+  cache_key_.assign(std::size_t{1} << kCacheBits, kNoKey);
+  cache_voxel_.resize(std::size_t{1} << kCacheBits);
   const bool color = in.has_color;
+#ifdef ALIGHT_VOXEL_AVX2
+  static const bool has_avx2 = __builtin_cpu_supports("avx2");
+#endif
   // Points are processed in rows: an organised cloud's own rows (up to kMaxRow points), else
-  // runs of kMaxRow points. A point's voxel is often that of the previous point or of the point
-  // above it (same column, previous row), so each row's keys and voxel ids are kept for the
-  // next one and tried before the hash table. Any remembered (key, voxel) pair is a true
-  // mapping, so for an unorganised cloud "above" is merely a useless but harmless guess.
+  // runs of kMaxRow points. Each row's keys and voxels are kept for the next one; any kept
+  // (key, voxel) pair is a true mapping, so for an unorganised cloud "above" is merely a
+  // useless but harmless guess.
   const std::size_t width =
       in.is_organised() && std::size_t{in.width} * in.height == n_in && in.width <= kMaxRow
           ? in.width
           : std::min<std::size_t>(kMaxRow, n_in);
-  row_key_.assign(2 * width, kFreeSlot);
+  row_key_.assign(2 * width, kNoKey);
   row_voxel_.resize(2 * width);
+  row_offset_.resize(3 * width);
   std::uint64_t* cur_key = row_key_.data();
   std::uint64_t* above_key = cur_key + width;
   std::uint32_t* cur_voxel = row_voxel_.data();
   std::uint32_t* above_voxel = cur_voxel + width;
-  // Key layout: voxel ids take the low bits of a slot, keys the rest, 3 axes of equal width
-  // holding the voxel coordinates relative to the first finite point's (± half the range).
-  // Ids 1..n_in: below 2^slot_id_bits_ - 1, so no slot is all ones (the empty mark).
-  slot_id_bits_ = static_cast<int>(std::bit_width(n_in + 1));
-  const int axis_bits = (64 - slot_id_bits_) / 3;  // >= 13 (n_in < 2^24)
-  std::int32_t offset[3] = {0, 0, 0};  // added to a voxel coordinate: biased, in [0, 2^axis_bits)
-  {
-    std::size_t first = 0;
-    while (first < n_in && !in.is_finite(first)) ++first;
-    for (int a = 0; a < 3 && first < n_in; ++a) {
-      const float f = (a == 0 ? in.x : a == 1 ? in.y : in.z)[first] * inv[a];
-      if (!(std::abs(f) < kBaseLimit)) return false;
-      offset[a] =
-          (std::int32_t{1} << (axis_bits - 1)) - static_cast<std::int32_t>(floor_to_int64(f));
-    }
-  }
-  const std::int64_t axis_range = std::int64_t{1} << axis_bits;
+  std::int32_t* const offset_x = row_offset_.data();
+  std::int32_t* const offset_y = offset_x + width;
+  std::int32_t* const offset_z = offset_y + width;
   const float* xs = in.x.data();
   const float* ys = in.y.data();
   const float* zs = in.z.data();
   const std::uint32_t* rgba = in.rgba.data();
-  // Voxel coordinates of points [begin, begin + m) into keys[], branch-free (vectorisable):
-  // non-finite points get kFreeSlot; returns false when a finite point is out of the packed
-  // range (the whole cloud then goes to the sort path).
-  auto compute_keys = [&](std::size_t begin, std::size_t m, std::uint64_t* keys) {
+
+  // Keys and fixed-point offsets of points [begin, begin + m), branch-free (vectorised):
+  // non-finite points get kNoKey; false when a finite point's voxel coordinate is out of the
+  // packed range (the cloud then goes to the sort path).
+  auto compute_keys = [&](std::size_t begin, std::size_t m) {
+    std::int32_t* const offsets[3] = {offset_x, offset_y, offset_z};
+    const float* const coords[3] = {xs + begin, ys + begin, zs + begin};
     int out_of_range = 0;
     std::size_t t = 0;
+#ifdef ALIGHT_VOXEL_AVX2
+    if (has_avx2) {
+      out_of_range = voxel_keys_avx2(coords, m, inv, inv_d, cur_key, offsets);
+      t = m & ~std::size_t{7};
+    }
+#endif
 #ifdef __SSE2__
-    const __m128 inv_x = _mm_set1_ps(inv[0]), inv_y = _mm_set1_ps(inv[1]),
-                 inv_z = _mm_set1_ps(inv[2]);
     const __m128 zero = _mm_setzero_ps();
-    const __m128i bias[3] = {_mm_set1_epi32(offset[0]), _mm_set1_epi32(offset[1]),
-                             _mm_set1_epi32(offset[2])};
-    const __m128i axis_shift[3] = {_mm_cvtsi32_si128(0), _mm_cvtsi32_si128(axis_bits),
-                                   _mm_cvtsi32_si128(2 * axis_bits)};
+    const __m128i bias = _mm_set1_epi32(kPackedBias);
+    const __m128d magic = _mm_set1_pd(kRoundMagic);
     for (; t + 4 <= m; t += 4) {
-      const __m128 px = _mm_loadu_ps(xs + begin + t), py = _mm_loadu_ps(ys + begin + t),
-                   pz = _mm_loadu_ps(zs + begin + t);
-      const __m128 finite = _mm_and_ps(_mm_and_ps(_mm_cmpeq_ps(_mm_sub_ps(px, px), zero),
-                                                  _mm_cmpeq_ps(_mm_sub_ps(py, py), zero)),
-                                       _mm_cmpeq_ps(_mm_sub_ps(pz, pz), zero));
-      const __m128 f[3] = {_mm_mul_ps(px, inv_x), _mm_mul_ps(py, inv_y), _mm_mul_ps(pz, inv_z)};
-      // Range check on the biased integer coordinates: in [0, 2^axis_bits) (beyond int32,
-      // cvttps gives 0x80000000, far out of range for any bias below 2^25).
+      __m128 p[3], finite = _mm_castsi128_ps(_mm_set1_epi32(-1));
+      for (int a = 0; a < 3; ++a) {
+        p[a] = _mm_loadu_ps(coords[a] + t);
+        finite = _mm_and_ps(finite, _mm_cmpeq_ps(_mm_sub_ps(p[a], p[a]), zero));
+      }
+      // Range check on the biased integer coordinates: in [0, 2^21) exactly when the voxel
+      // coordinate is in [-2^20, 2^20) (beyond int32, cvttps gives 0x80000000, also caught).
       __m128i coord[3], above_range = _mm_setzero_si128();
       for (int a = 0; a < 3; ++a) {
-        const __m128i truncated = _mm_cvttps_epi32(f[a]);
+        const __m128 f = _mm_mul_ps(p[a], _mm_set1_ps(inv[a]));
+        const __m128i truncated = _mm_cvttps_epi32(f);
         // floor: one less where truncation rounded up (the compare mask is -1 there).
-        const __m128i floored = _mm_add_epi32(
-            truncated, _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(truncated), f[a])));
-        coord[a] = _mm_add_epi32(floored, bias[a]);
+        const __m128i floored =
+            _mm_add_epi32(truncated, _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(truncated), f)));
+        coord[a] = _mm_add_epi32(floored, bias);
         above_range = _mm_or_si128(above_range, coord[a]);
+        // Offsets as fixed_offset: low 32 bits of round(p · 2^29 / leaf) minus floor · 2^29
+        // (wrapping int32 arithmetic; the true offset fits).
+        const __m128d inv_a = _mm_set1_pd(inv_d[a]);
+        const __m128d lo = _mm_add_pd(_mm_mul_pd(_mm_cvtps_pd(p[a]), inv_a), magic);
+        const __m128d hi =
+            _mm_add_pd(_mm_mul_pd(_mm_cvtps_pd(_mm_movehl_ps(p[a], p[a])), inv_a), magic);
+        const __m128i rounded = _mm_unpacklo_epi64(_mm_shuffle_epi32(_mm_castpd_si128(lo), 0x08),
+                                                   _mm_shuffle_epi32(_mm_castpd_si128(hi), 0x08));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(offsets[a] + t),
+                         _mm_sub_epi32(rounded, _mm_slli_epi32(floored, kFixedBits)));
       }
       above_range =
-          _mm_and_si128(_mm_srl_epi32(above_range, axis_shift[1]), _mm_castps_si128(finite));
+          _mm_and_si128(_mm_srli_epi32(above_range, kPackedBits), _mm_castps_si128(finite));
       out_of_range |=
           _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(above_range, _mm_setzero_si128()))) ^
           0xf;
@@ -258,111 +317,98 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
       for (int a = 0; a < 3; ++a) {
         lo_keys = _mm_or_si128(
             lo_keys,
-            _mm_sll_epi64(_mm_unpacklo_epi32(coord[a], _mm_setzero_si128()), axis_shift[a]));
+            _mm_slli_epi64(_mm_unpacklo_epi32(coord[a], _mm_setzero_si128()), a * kPackedBits));
         hi_keys = _mm_or_si128(
             hi_keys,
-            _mm_sll_epi64(_mm_unpackhi_epi32(coord[a], _mm_setzero_si128()), axis_shift[a]));
+            _mm_slli_epi64(_mm_unpackhi_epi32(coord[a], _mm_setzero_si128()), a * kPackedBits));
       }
       const __m128i not_finite = _mm_castps_si128(_mm_cmpeq_ps(finite, zero));
       lo_keys = _mm_or_si128(lo_keys, _mm_unpacklo_epi32(not_finite, not_finite));
       hi_keys = _mm_or_si128(hi_keys, _mm_unpackhi_epi32(not_finite, not_finite));
-      _mm_storeu_si128(reinterpret_cast<__m128i*>(keys + t), lo_keys);
-      _mm_storeu_si128(reinterpret_cast<__m128i*>(keys + t + 2), hi_keys);
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(cur_key + t), lo_keys);
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(cur_key + t + 2), hi_keys);
     }
 #endif
+    constexpr float kLimit = static_cast<float>(kPackedBias);
     for (; t < m; ++t) {
-      const float px = xs[begin + t], py = ys[begin + t], pz = zs[begin + t];
-      const bool finite = px - px == 0.0f && py - py == 0.0f && pz - pz == 0.0f;
-      const float f[3] = {px * inv[0], py * inv[1], pz * inv[2]};
-      bool in_range = true;
+      bool finite = true, in_range = true;
       std::uint64_t key = 0;
       for (int a = 0; a < 3; ++a) {
-        const bool bounded = f[a] >= -2.0f * kBaseLimit && f[a] < 2.0f * kBaseLimit;
-        const std::int64_t c = (bounded ? floor_to_int64(f[a]) : 0) + offset[a];
-        in_range = in_range && bounded && c >= 0 && c < axis_range;
-        key |= static_cast<std::uint64_t>(c) << (a * axis_bits);
+        const float v = coords[a][t];
+        finite = finite && v - v == 0.0f;
+        const float f = v * inv[a];
+        const bool bounded = f >= -kLimit && f < kLimit;
+        in_range = in_range && bounded;
+        const std::int64_t c = bounded ? floor_to_int64(f) : 0;
+        offsets[a][t] = bounded ? static_cast<std::int32_t>(fixed_offset(v, inv_d[a], c)) : 0;
+        key |= static_cast<std::uint64_t>(c + kPackedBias) << (a * kPackedBits);
       }
       out_of_range |= (finite && !in_range) ? 1 : 0;
-      keys[t] = finite ? key : kFreeSlot;
+      cur_key[t] = finite ? key : kNoKey;
     }
     return out_of_range == 0;
   };
-#ifdef __SSE2__
-  __m128d sum_xy = _mm_setzero_pd(), sum_zc = _mm_setzero_pd();  // the current voxel's
-  __m128i sum_colour = _mm_setzero_si128();
-#endif
-  std::uint64_t last_key = kFreeSlot;
+
+  std::uint64_t last_key = kNoKey;
   std::uint32_t last_voxel = 0;
-  // The voxel of each point: that of the previous point or of the point above (selected with
-  // masks: a branch there mispredicts at every run change), else the table.
   auto accumulate = [&](auto with_color, std::size_t begin, std::size_t m) {
-    double* const sums = reinterpret_cast<double*>(voxel_sum_.data());  // 4 per voxel
-    std::uint32_t* const colour_sums = reinterpret_cast<std::uint32_t*>(voxel_color_.data());
+    std::uint64_t* const cache_key = cache_key_.data();
+    std::uint32_t* const cache_voxel = cache_voxel_.data();
+    VoxelSum* const sums = voxel_sum_.data();  // reserved storage: push_back never moves it
+    std::array<std::uint32_t, 4>* const colours = voxel_color_.data();
     for (std::size_t t = 0; t < m; ++t) {
       const std::uint64_t key = cur_key[t];
-      if (key == kFreeSlot) continue;  // not finite (they come in runs: predictable)
-      const std::size_t i = begin + t;
-      const std::uint64_t same_mask = std::uint64_t{0} - (key == last_key);
-      std::uint32_t voxel =
-          above_voxel[t] ^ ((above_voxel[t] ^ last_voxel) & static_cast<std::uint32_t>(same_mask));
-      // One branch for "neither": written with && (or &), the compiler splits it in two, the
-      // first of which mispredicts at every run change.
-      const std::uint64_t lookup = std::min(key ^ last_key, key ^ above_key[t]);
-      if (__builtin_expect(lookup != 0, 0)) voxel = insert_voxel(key, color);
+      if (key == kNoKey) continue;  // not finite (they come in runs: predictable)
+      // Previous point or point above, selected with a mask (a branch there mispredicts at
+      // every run change); one branch for "neither" (written with && or &, the compiler
+      // splits it in two, the first of which mispredicts just as often).
+      const std::uint32_t same_mask = 0u - static_cast<std::uint32_t>(key == last_key);
+      std::uint32_t voxel = above_voxel[t] ^ ((above_voxel[t] ^ last_voxel) & same_mask);
+      if (__builtin_expect(std::min(key ^ last_key, key ^ above_key[t]) != 0, 0)) {
+        const std::size_t h = cache_slot(key);
+        if (cache_key[h] == key) {
+          voxel = cache_voxel[h];
+        } else {  // within the capacity reserved in configure (one record per point at most)
+          voxel = static_cast<std::uint32_t>(voxel_key_.size());
+          voxel_key_.push_back(key);
+          voxel_sum_.push_back({0, 0, 0, 0});
+          if (color) voxel_color_.push_back({0, 0, 0, 0});
+          cache_key[h] = key;
+          cache_voxel[h] = voxel;
+        }
+      }
       cur_voxel[t] = voxel;
       last_key = key;
       last_voxel = voxel;
-      // The running sums of the current voxel stay in registers while consecutive points
-      // share it (no store-to-load forwarding on the critical path) and are stored after
-      // every point, so memory always holds each voxel's sums. For a repeated voxel the
-      // load reads constant zeros instead of the sums just stored: new = (keep & running) +
-      // (stored-or-zero + point), which is running + point or stored + point exactly (no sum
-      // is ever -0), the same additions in the same order as the sort path.
-#ifdef __SSE2__
-      const std::size_t src_voxel = voxel & ~static_cast<std::uint32_t>(same_mask);  // or 0
-      double* const dst = sums + 4 * std::size_t{voxel};
-      const double* const src = sums + 4 * src_voxel;
-      const __m128i keep_i = _mm_set1_epi64x(static_cast<std::int64_t>(same_mask));
-      const __m128d keep = _mm_castsi128_pd(keep_i);
-      const __m128 pxy = _mm_unpacklo_ps(_mm_load_ss(xs + i), _mm_load_ss(ys + i));
-      const __m128 pz1 = _mm_unpacklo_ps(_mm_load_ss(zs + i), _mm_set_ss(1.0f));
-      sum_xy =
-          _mm_add_pd(_mm_and_pd(keep, sum_xy), _mm_add_pd(_mm_load_pd(src), _mm_cvtps_pd(pxy)));
-      sum_zc =
-          _mm_add_pd(_mm_and_pd(keep, sum_zc), _mm_add_pd(_mm_load_pd(src + 2), _mm_cvtps_pd(pz1)));
-      _mm_store_pd(dst, sum_xy);
-      _mm_store_pd(dst + 2, sum_zc);
+      // Integer sums: exact, so the store-to-load chains of a run of points in one voxel are
+      // short (1-cycle adds) and no order has to be kept.
+      VoxelSum& acc = sums[voxel];
+      acc.x += offset_x[t];
+      acc.y += offset_y[t];
+      acc.z += offset_z[t];
+      acc.count += 1;
       if constexpr (decltype(with_color)::value) {
-        std::uint32_t* const cdst = colour_sums + 4 * std::size_t{voxel};
-        const std::uint32_t* const csrc = colour_sums + 4 * src_voxel;
+        std::uint32_t* const cs = colours[voxel].data();
+        const std::size_t i = begin + t;
+#ifdef __SSE2__
         const __m128i zero_i = _mm_setzero_si128();
         const __m128i c = _mm_unpacklo_epi16(
             _mm_unpacklo_epi8(_mm_cvtsi32_si128(static_cast<int>(rgba[i])), zero_i), zero_i);
-        sum_colour = _mm_add_epi32(
-            _mm_and_si128(keep_i, sum_colour),
-            _mm_add_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(csrc)), c));
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(cdst), sum_colour);
-      }
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(cs),
+                         _mm_add_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(cs)), c));
 #else
-      VoxelSum& acc = voxel_sum_[voxel];
-      acc.x += xs[i];
-      acc.y += ys[i];
-      acc.z += zs[i];
-      acc.count += 1.0;
-      if constexpr (decltype(with_color)::value) {
         const std::uint32_t c = rgba[i];
-        std::uint32_t* cs = colour_sums + 4 * std::size_t{voxel};
         cs[0] += c & 0xffu;
         cs[1] += (c >> 8) & 0xffu;
         cs[2] += (c >> 16) & 0xffu;
         cs[3] += c >> 24;
-      }
 #endif
+      }
     }
   };
   for (std::size_t begin = 0; begin < n_in; begin += width) {
     const std::size_t m = std::min(width, n_in - begin);
-    if (!compute_keys(begin, m, cur_key)) return false;
+    if (!compute_keys(begin, m)) return false;
     if (color)
       accumulate(std::true_type{}, begin, m);
     else
@@ -370,19 +416,16 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
     std::swap(cur_key, above_key);
     std::swap(cur_voxel, above_voxel);
   }
-  const std::size_t voxels = voxel_key_.size() - 1;  // ids 1..voxels
-  occupied_voxels_ = voxels;
-  occupied_voxels_hint_ = voxels;
-  if (voxels == 0) return true;
+  const std::size_t records = voxel_key_.size();
+  if (records == 0) return true;
 
   // PCL's order is (z, y, x) lexicographic, which the packed key already is; re-key relative
   // to the occupied voxels' box to sort fewer digits.
-  const std::uint64_t axis_mask = (std::uint64_t{1} << axis_bits) - 1;
-  std::uint64_t lo[3] = {axis_mask, axis_mask, axis_mask}, hi[3] = {0, 0, 0};
-  for (std::size_t v = 1; v <= voxels; ++v) {
+  std::uint64_t lo[3] = {kPackedMask, kPackedMask, kPackedMask}, hi[3] = {0, 0, 0};
+  for (std::size_t v = 0; v < records; ++v) {
     const std::uint64_t k = voxel_key_[v];
     for (int a = 0; a < 3; ++a) {
-      const std::uint64_t c = (k >> (a * axis_bits)) & axis_mask;
+      const std::uint64_t c = (k >> (a * kPackedBits)) & kPackedMask;
       lo[a] = std::min(lo[a], c);
       hi[a] = std::max(hi[a], c);
     }
@@ -390,54 +433,64 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   const std::uint64_t nx = hi[0] - lo[0] + 1, nxy = nx * (hi[1] - lo[1] + 1);
   const std::uint64_t max_key = nxy * (hi[2] - lo[2] + 1) - 1;  // < 2^63
   const int key_bits = max_key == 0 ? 1 : 64 - std::countl_zero(max_key);
-  // One sequential pass over the voxels (insertion order) drops those below min_points and
-  // turns the rest into their output record, so the sort moves only kept voxels and the output
-  // pass gathers 16-byte records instead of the 32 + 16-byte sums.
+  keys_.resize(records);
+  index_.resize(records);
+  keys_tmp_.resize(records);
+  index_tmp_.resize(records);
+  for (std::size_t v = 0; v < records; ++v) {
+    const std::uint64_t k = voxel_key_[v];
+    keys_[v] = ((k & kPackedMask) - lo[0]) + (((k >> kPackedBits) & kPackedMask) - lo[1]) * nx +
+               ((k >> (2 * kPackedBits)) - lo[2]) * nxy;
+    index_[v] = static_cast<std::uint32_t>(v);
+  }
+  radix_sort_pairs(keys_.data(), index_.data(), keys_tmp_.data(), index_tmp_.data(), records,
+                   key_bits, histogram_);
+
+  // Merge the records of each voxel (adjacent after the sort) and write the kept voxels.
   const std::uint32_t min_pts =
       static_cast<std::uint32_t>(std::max(1, config_.min_points_per_voxel));
-  keys_.resize(voxels);
-  index_.resize(voxels);
-  keys_tmp_.resize(voxels);
-  index_tmp_.resize(voxels);
-  centroid_.resize(voxels);
-  std::size_t kept = 0;
-  for (std::size_t v = 1; v <= voxels; ++v) {
-    const VoxelSum& acc = voxel_sum_[v];
-    if (acc.count < min_pts) continue;
-    const std::uint64_t k = voxel_key_[v];
-    keys_[kept] = ((k & axis_mask) - lo[0]) + (((k >> axis_bits) & axis_mask) - lo[1]) * nx +
-                  ((k >> (2 * axis_bits)) - lo[2]) * nxy;
-    index_[kept] = static_cast<std::uint32_t>(kept);
-    const double inv_count = 1.0 / acc.count;
-    Centroid& c = centroid_[kept];
-    c.x = static_cast<float>(acc.x * inv_count);
-    c.y = static_cast<float>(acc.y * inv_count);
-    c.z = static_cast<float>(acc.z * inv_count);
-    std::uint32_t packed = 0;
-    if (color) {
-      const std::uint32_t* cs = voxel_color_[v].data();
-      for (int ch = 0; ch < 4; ++ch)
-        packed |= static_cast<std::uint32_t>(static_cast<double>(cs[ch]) * inv_count) << (8 * ch);
+  const double leaf[3] = {config_.leaf_size_m[0], config_.leaf_size_m[1], config_.leaf_size_m[2]};
+  // Appended (out is empty): no allocation once at capacity, and no zero-fill first.
+  std::size_t kept = 0, voxels = 0;
+  constexpr std::size_t kAhead = 16;  // records gathered in sorted order: prefetched
+  for (std::size_t r = 0; r < records;) {
+    if (r + kAhead < records) {
+      __builtin_prefetch(&voxel_sum_[index_[r + kAhead]]);
+      __builtin_prefetch(&voxel_key_[index_[r + kAhead]]);
+      if (color) __builtin_prefetch(&voxel_color_[index_[r + kAhead]]);
     }
-    c.rgba = packed;
-    ++kept;
+    const std::uint64_t key = keys_[r];
+    VoxelSum sum = voxel_sum_[index_[r]];
+    std::array<std::uint32_t, 4> colour_sum{};
+    if (color) colour_sum = voxel_color_[index_[r]];
+    std::size_t e = r + 1;
+    for (; e < records && keys_[e] == key; ++e) {  // rare: a voxel met again after eviction
+      const VoxelSum& more = voxel_sum_[index_[e]];
+      sum.x += more.x;
+      sum.y += more.y;
+      sum.z += more.z;
+      sum.count += more.count;
+      if (color)
+        for (int ch = 0; ch < 4; ++ch) colour_sum[ch] += voxel_color_[index_[e]][ch];
+    }
+    ++voxels;
+    if (sum.count >= min_pts) {
+      const std::uint64_t packed = voxel_key_[index_[r]];
+      const std::int64_t c[3] = {
+          static_cast<std::int64_t>(packed & kPackedMask) - kPackedBias,
+          static_cast<std::int64_t>((packed >> kPackedBits) & kPackedMask) - kPackedBias,
+          static_cast<std::int64_t>(packed >> (2 * kPackedBits)) - kPackedBias};
+      const double count = static_cast<double>(sum.count);
+      out.x.push_back(fixed_centroid(c[0], sum.x, count, leaf[0]));
+      out.y.push_back(fixed_centroid(c[1], sum.y, count, leaf[1]));
+      out.z.push_back(fixed_centroid(c[2], sum.z, count, leaf[2]));
+      if (color) out.rgba.push_back(mean_colour(colour_sum.data(), count));
+      ++kept;
+    }
+    r = e;
   }
-  radix_sort_pairs(keys_.data(), index_.data(), keys_tmp_.data(), index_tmp_.data(), kept, key_bits,
-                   histogram_);
-  out.resize(kept);
-  float* const ox = out.x.data();
-  float* const oy = out.y.data();
-  float* const oz = out.z.data();
-  for (std::size_t r = 0; r < kept; ++r) {
-    const Centroid& c = centroid_[index_[r]];
-    ox[r] = c.x;
-    oy[r] = c.y;
-    oz[r] = c.z;
-  }
-  if (out.has_color) {
-    std::uint32_t* const orgba = out.rgba.data();
-    for (std::size_t r = 0; r < kept; ++r) orgba[r] = centroid_[index_[r]].rgba;
-  }
+  out.resize(kept);  // the sizes already are: sets the unorganised layout
+  occupied_voxels_ = voxels;
   return true;
 }
 
@@ -450,12 +503,13 @@ Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
   const std::size_t n_in = in.size();
   if (n_in > std::numeric_limits<std::uint32_t>::max())
     return Status(StatusCode::kOutOfRange, "voxel: more than 2^32-1 input points");
-  // The hash path reserves one voxel per point (only within the configured capacity) and sums
-  // colour channels in uint32 (exact below 2^24 points: 255 · 2^24 < 2^32).
-  if (!in.has_label && n_in < voxel_key_.capacity() && n_in < (std::size_t{1} << 24) &&
+  // The hash path reserves one record per point (only within the configured capacity) and
+  // sums colour channels in uint32 (exact below 2^24 points: 255 · 2^24 < 2^32).
+  if (!in.has_label && n_in <= voxel_key_.capacity() && n_in < (std::size_t{1} << 24) &&
       run_hashed(in, out))
     return Status::ok();
   occupied_voxels_ = 0;
+  out.clear();
   return run_sorted(in, out);
 }
 
@@ -482,6 +536,11 @@ Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
   // PCL: inverse leaf in float, voxel coordinate floor(p * inverse) in float.
   float inv[3];
   std::int64_t min_b[3], div_b[3];
+  bool fixed = true;
+  const double inv_d[3] = {kFixedScale / config_.leaf_size_m[0],  // 2^29 / leaf
+                           kFixedScale / config_.leaf_size_m[1],
+                           kFixedScale / config_.leaf_size_m[2]};
+  const double leaf[3] = {config_.leaf_size_m[0], config_.leaf_size_m[1], config_.leaf_size_m[2]};
   constexpr double kMaxIndex = 4.0e18;  // comfortably inside int64
   for (int a = 0; a < 3; ++a) {
     inv[a] = 1.0f / config_.leaf_size_m[a];
@@ -495,6 +554,9 @@ Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
                           double(config_.leaf_size_m[a]));
     min_b[a] = static_cast<std::int64_t>(lo_s);
     div_b[a] = static_cast<std::int64_t>(hi_s) - min_b[a] + 1;
+    // Fixed-point sums (as the hash path) while every voxel coordinate is within its range.
+    fixed =
+        fixed && lo_s >= -static_cast<float>(kPackedBias) && hi_s < static_cast<float>(kPackedBias);
   }
   const double cells_estimate =
       static_cast<double>(div_b[0]) * static_cast<double>(div_b[1]) * static_cast<double>(div_b[2]);
@@ -573,17 +635,35 @@ Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
     const std::size_t i = run_start[r];
     const std::size_t j = r + 1 < runs ? run_start[r + 1] : n;
     if (j - i >= min_pts) {
-      double sx = 0, sy = 0, sz = 0;
-      for (std::size_t t = i; t < j; ++t) {
-        const std::uint32_t p = index_[t];
-        sx += in.x[p];
-        sy += in.y[p];
-        sz += in.z[p];
+      const double count = static_cast<double>(j - i);
+      if (fixed) {  // the hash path's sums, exactly
+        const std::uint32_t first = index_[i];
+        const std::int64_t c[3] = {floor_to_int64(in.x[first] * inv[0]),
+                                   floor_to_int64(in.y[first] * inv[1]),
+                                   floor_to_int64(in.z[first] * inv[2])};
+        std::int64_t sx = 0, sy = 0, sz = 0;
+        for (std::size_t t = i; t < j; ++t) {
+          const std::uint32_t p = index_[t];
+          sx += fixed_offset(in.x[p], inv_d[0], c[0]);
+          sy += fixed_offset(in.y[p], inv_d[1], c[1]);
+          sz += fixed_offset(in.z[p], inv_d[2], c[2]);
+        }
+        out.x[o] = fixed_centroid(c[0], sx, count, leaf[0]);
+        out.y[o] = fixed_centroid(c[1], sy, count, leaf[1]);
+        out.z[o] = fixed_centroid(c[2], sz, count, leaf[2]);
+      } else {  // beyond the fixed-point range: double sums in input order
+        double sx = 0, sy = 0, sz = 0;
+        for (std::size_t t = i; t < j; ++t) {
+          const std::uint32_t p = index_[t];
+          sx += in.x[p];
+          sy += in.y[p];
+          sz += in.z[p];
+        }
+        const double inv_count = 1.0 / count;
+        out.x[o] = static_cast<float>(sx * inv_count);
+        out.y[o] = static_cast<float>(sy * inv_count);
+        out.z[o] = static_cast<float>(sz * inv_count);
       }
-      const double inv_count = 1.0 / static_cast<double>(j - i);
-      out.x[o] = static_cast<float>(sx * inv_count);
-      out.y[o] = static_cast<float>(sy * inv_count);
-      out.z[o] = static_cast<float>(sz * inv_count);
       if (out.has_color) {
         // Integer sums are exact (and equal to the double sums PCL forms): < 2^40 ≪ 2^53.
         std::uint64_t c0 = 0, c1 = 0, c2 = 0, c3 = 0;
@@ -595,10 +675,7 @@ Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
           c3 += v >> 24;
         }
         const std::uint64_t c[4] = {c0, c1, c2, c3};
-        std::uint32_t packed = 0;
-        for (int ch = 0; ch < 4; ++ch)
-          packed |= static_cast<std::uint32_t>(static_cast<double>(c[ch]) * inv_count) << (8 * ch);
-        out.rgba[o] = packed;
+        out.rgba[o] = mean_colour(c, count);
       }
       if (out.has_label) {
         labels_scratch_.resize(j - i);

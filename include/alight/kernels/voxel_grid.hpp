@@ -2,22 +2,31 @@
 //
 // Datasheet
 //   Input    PointCloud (organised or not; NaN/inf points are skipped).
-//   Output   one point per occupied voxel holding ≥ min_points_per_voxel points: the centroid of
-//            its points (summed in double), the per-channel mean colour (truncated, as PCL's
-//            CentroidPoint does) and the most frequent label (smallest label on a tie). Points
-//            come out in PCL's order: voxel index i + j·nx + k·nx·ny over the bounding box,
-//            x fastest. The output is unorganised; normals are not carried.
+//   Output   one point per occupied voxel holding >= min_points_per_voxel points: the centroid of
+//            its points, the per-channel mean colour (truncated, as PCL's CentroidPoint does) and
+//            the most frequent label (smallest label on a tie). Points come out in PCL's order:
+//            voxel index i + j·nx + k·nx·ny over the bounding box, x fastest. The output is
+//            unorganised; normals are not carried.
+//   Centroid exact fixed-point sums, independent of the order of the points: each coordinate
+//            is summed as its offset in its voxel in steps of 2^-29 voxel (round(v·2^29/leaf)
+//            in double, minus the voxel coordinate · 2^29; ~1e-11 m at 5 mm), in int64, and
+//            the mean is formed in double. Within 1e-10 of the leaf of the exact mean, so at
+//            most a float ulp or so from a double-sum centroid (PCL sums in float). Clouds
+//            with voxel coordinates beyond ±2^20 (sort path only) are summed in double in
+//            input order instead.
 //   Method   voxel coordinates floor(p · (1/leaf)) in float exactly as PCL computes them, so
-//            boundary points land in the same voxel as in PCL. Fast path (no labels, < 2^24 points,
-//            every voxel coordinate within ±2^20): one pass over the input packs (z, y, x) voxel
-//            coordinates into a 63-bit key and accumulates each point into its voxel through an
-//            open-addressing hash table (slots hold voxel ids, linear probing, grown ×2 at 3/4
-//            load; a point in the voxel of the previous point, or of the point above it in an
-//            organised cloud, skips the lookup; a run of points in one voxel is summed in
-//            registers, the select branch-free), in input order; then only the occupied voxels are
-//            radix-sorted into PCL's order. Otherwise (labels, huge extents): 64-bit voxel keys
-//            over the bounding box, LSD radix sort of all points (stable). Both paths sum every
-//            voxel's points in input order, so their outputs are bit-identical.
+//            boundary points land in the same voxel as in PCL. Hash path (no labels, < 2^24
+//            points, every voxel coordinate within ±2^20): rows of points (an organised
+//            cloud's rows) get their keys (z, y, x packed in 63 bits) and fixed-point offsets
+//            in one vector pass (AVX2 when the CPU has it, else SSE2; identical results); then
+//            each point's voxel is that of the previous point or of the point above it (same
+//            column, previous row; selected branch-free), else of a 2048-entry direct-mapped
+//            cache of recent voxels, else a new record. No global hash table: a voxel evicted
+//            from the cache and met again gets a second record (116 of 32,921 on the table
+//            scene); after an LSD radix sort of the records into PCL's order the records of
+//            one voxel are adjacent and merged, exactly. Otherwise (labels, huge extents):
+//            64-bit voxel keys over the bounding box, LSD radix sort of all points (stable).
+//            Both paths give the same output bit for bit.
 //   Params   VoxelGridConfig below.
 //   Deviation from PCL: PCL computes the voxel index in int32 and, when the grid holds more
 //            than INT32_MAX voxels, warns and returns its input unchanged. Here keys are 64-bit
@@ -25,11 +34,10 @@
 //            coordinates whose voxel index would not fit in int64, gets a kOutOfRange status and
 //            an empty output — never a silent pass-through. PCL's min_points_per_voxel default is
 //            0, which behaves like 1.
-//   Memory   configure(max_points) reserves keys, indices, scratch and the hash table (~100
-//            bytes/point of address space); the fast path touches only ~90 bytes per occupied
-//            voxel, hash table (6 to 12 bytes per voxel) and sort buffers included, the sort path
-//            ~24 bytes/point. run() allocates only if the input exceeds max_points or `out` is
-//            below capacity.
+//   Memory   configure(max_points) reserves keys, indices, scratch and records (~100 bytes/point
+//            of address space); the hash path touches ~70 bytes per record (key, sums, colour,
+//            sort buffers) plus 60 KiB of row buffers and cache, the sort path ~24 bytes/point.
+//            run() allocates only if the input exceeds max_points or `out` is below capacity.
 //   Threads  one object per thread. With use_parallel (oneTBB builds) the sort path's key pass
 //            runs in parallel (the hash path is serial and faster); results are identical.
 #pragma once
@@ -63,31 +71,22 @@ class VoxelGrid {
   // packed range, so the caller falls back to the sort path.
   bool run_hashed(const PointCloud& in, PointCloud& out);
   Status run_sorted(const PointCloud& in, PointCloud& out);
-  std::uint32_t insert_voxel(std::uint64_t packed_key, bool color);
-  void grow_table();
 
-  struct alignas(16) VoxelSum {  // two SSE2 registers: (x, y) and (z, count)
-    double x, y, z;
-    double count;  // exact below 2^53
-  };
-  struct Centroid {  // a kept voxel's output point, in insertion order before the sort
-    float x, y, z;
-    std::uint32_t rgba;
+  struct VoxelSum {  // fixed-point offset sums (2^-29 voxel) and point count of one record
+    std::int64_t x, y, z;
+    std::uint64_t count;
   };
   VoxelGridConfig config_;
   bool configured_ = false;
-  std::size_t table_capacity_ = 0;  // hash slots reserved (power of two)
-  int table_bits_ = 0;
-  int slot_id_bits_ = 1;                  // low bits of a slot holding the voxel id
-  std::vector<std::uint64_t> slots_;      // hash slots: key << slot_id_bits_ | voxel id, ~0 free
-  std::vector<std::uint64_t> voxel_key_;  // packed key per voxel id (insertion order)
+  std::vector<std::uint64_t> voxel_key_;  // packed key per record (creation order)
   std::vector<VoxelSum> voxel_sum_;
-  std::vector<Centroid> centroid_;
-  std::vector<std::uint64_t> row_key_;    // organised input: previous row's voxel keys
-  std::vector<std::uint32_t> row_voxel_;  // and ids, per column
-  std::vector<std::array<std::uint32_t, 4>> voxel_color_;  // channel sums per voxel (has_color)
+  std::vector<std::array<std::uint32_t, 4>> voxel_color_;  // channel sums per record (has_color)
+  std::vector<std::uint64_t> row_key_;      // current and previous row: keys per column
+  std::vector<std::uint32_t> row_voxel_;    // and records
+  std::vector<std::int32_t> row_offset_;    // current row: fixed-point offsets, x, y, z
+  std::vector<std::uint64_t> cache_key_;    // direct-mapped cache of recent voxels: key
+  std::vector<std::uint32_t> cache_voxel_;  // and record
   std::size_t occupied_voxels_ = 0;
-  std::size_t occupied_voxels_hint_ = 0;  // previous run's, sizes the hash table
   std::vector<std::uint64_t> keys_, keys_tmp_;
   std::vector<std::uint32_t> index_, index_tmp_;
   std::vector<std::uint32_t> labels_scratch_;
