@@ -53,15 +53,16 @@ inline std::int64_t fixed_offset(float v, double scaled_inv_leaf, std::int64_t c
          c * (std::int64_t{1} << kFixedBits);
 }
 
-inline float fixed_centroid(std::int64_t c, std::int64_t sum, double count, double leaf) {
+// One division per voxel (1 / count) for the centroid and the colour: three more per voxel
+// were ~10 % of the hash path.
+inline float fixed_centroid(std::int64_t c, std::int64_t sum, double inv_count, double leaf) {
   return static_cast<float>(
-      (static_cast<double>(c) + static_cast<double>(sum) * kFixedUnit / count) * leaf);
+      (static_cast<double>(c) + static_cast<double>(sum) * kFixedUnit * inv_count) * leaf);
 }
 
 // Per-channel mean, truncated as PCL's CentroidPoint does.
 template <typename Sum>
-inline std::uint32_t mean_colour(const Sum* channel_sums, double count) {
-  const double inv_count = 1.0 / count;
+inline std::uint32_t mean_colour(const Sum* channel_sums, double inv_count) {
   std::uint32_t packed = 0;
   for (int ch = 0; ch < 4; ++ch)
     packed |= static_cast<std::uint32_t>(static_cast<double>(channel_sums[ch]) * inv_count)
@@ -480,11 +481,11 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
           static_cast<std::int64_t>(packed & kPackedMask) - kPackedBias,
           static_cast<std::int64_t>((packed >> kPackedBits) & kPackedMask) - kPackedBias,
           static_cast<std::int64_t>(packed >> (2 * kPackedBits)) - kPackedBias};
-      const double count = static_cast<double>(sum.count);
-      out.x.push_back(fixed_centroid(c[0], sum.x, count, leaf[0]));
-      out.y.push_back(fixed_centroid(c[1], sum.y, count, leaf[1]));
-      out.z.push_back(fixed_centroid(c[2], sum.z, count, leaf[2]));
-      if (color) out.rgba.push_back(mean_colour(colour_sum.data(), count));
+      const double inv_count = 1.0 / static_cast<double>(sum.count);
+      out.x.push_back(fixed_centroid(c[0], sum.x, inv_count, leaf[0]));
+      out.y.push_back(fixed_centroid(c[1], sum.y, inv_count, leaf[1]));
+      out.z.push_back(fixed_centroid(c[2], sum.z, inv_count, leaf[2]));
+      if (color) out.rgba.push_back(mean_colour(colour_sum.data(), inv_count));
       ++kept;
     }
     r = e;
@@ -635,7 +636,7 @@ Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
     const std::size_t i = run_start[r];
     const std::size_t j = r + 1 < runs ? run_start[r + 1] : n;
     if (j - i >= min_pts) {
-      const double count = static_cast<double>(j - i);
+      const double inv_count = 1.0 / static_cast<double>(j - i);
       if (fixed) {  // the hash path's sums, exactly
         const std::uint32_t first = index_[i];
         const std::int64_t c[3] = {floor_to_int64(in.x[first] * inv[0]),
@@ -648,9 +649,9 @@ Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
           sy += fixed_offset(in.y[p], inv_d[1], c[1]);
           sz += fixed_offset(in.z[p], inv_d[2], c[2]);
         }
-        out.x[o] = fixed_centroid(c[0], sx, count, leaf[0]);
-        out.y[o] = fixed_centroid(c[1], sy, count, leaf[1]);
-        out.z[o] = fixed_centroid(c[2], sz, count, leaf[2]);
+        out.x[o] = fixed_centroid(c[0], sx, inv_count, leaf[0]);
+        out.y[o] = fixed_centroid(c[1], sy, inv_count, leaf[1]);
+        out.z[o] = fixed_centroid(c[2], sz, inv_count, leaf[2]);
       } else {  // beyond the fixed-point range: double sums in input order
         double sx = 0, sy = 0, sz = 0;
         for (std::size_t t = i; t < j; ++t) {
@@ -659,7 +660,6 @@ Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
           sy += in.y[p];
           sz += in.z[p];
         }
-        const double inv_count = 1.0 / count;
         out.x[o] = static_cast<float>(sx * inv_count);
         out.y[o] = static_cast<float>(sy * inv_count);
         out.z[o] = static_cast<float>(sz * inv_count);
@@ -675,7 +675,7 @@ Status VoxelGrid::run_sorted(const PointCloud& in, PointCloud& out) {
           c3 += v >> 24;
         }
         const std::uint64_t c[4] = {c0, c1, c2, c3};
-        out.rgba[o] = mean_colour(c, count);
+        out.rgba[o] = mean_colour(c, inv_count);
       }
       if (out.has_label) {
         labels_scratch_.resize(j - i);

@@ -201,5 +201,65 @@ TEST(VoxelGrid, HashPathEqualsSortPath) {
   }
 }
 
+// The sums are exact, so the order of the points does not matter: a shuffled cloud gives the
+// same output bit for bit.
+TEST(VoxelGrid, OutputDoesNotDependOnPointOrder) {
+  const auto in = testing::noisy_sphere({0.1, 0.2, 1.2}, 0.5, 30000, 0.01, 5);
+  PointCloud shuffled = in;
+  std::uint64_t state = 12345;
+  for (std::size_t i = shuffled.size() - 1; i > 0; --i) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    const std::size_t j = (state >> 33) % (i + 1);
+    std::swap(shuffled.x[i], shuffled.x[j]);
+    std::swap(shuffled.y[i], shuffled.y[j]);
+    std::swap(shuffled.z[i], shuffled.z[j]);
+  }
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {0.02f, 0.02f, 0.02f}}, in.size()).is_ok());
+  PointCloud a, b;
+  ASSERT_TRUE(vg.run(in, a).is_ok());
+  ASSERT_TRUE(vg.run(shuffled, b).is_ok());
+  ASSERT_GT(a.size(), 1000u);
+  EXPECT_EQ(a.x, b.x);
+  EXPECT_EQ(a.y, b.y);
+  EXPECT_EQ(a.z, b.z);
+}
+
+// Many more voxels than the hash path's cache holds, each met again long after it was
+// evicted: its records are merged into one voxel, equal to the sort path's (labels) and to a
+// brute-force grouping.
+TEST(VoxelGrid, VoxelsMetAgainAfterEvictionAreMerged) {
+  PointCloud in;
+  in.has_color = true;
+  constexpr int kVoxels = 20000, kRounds = 4;
+  for (int round = 0; round < kRounds; ++round)
+    for (int v = 0; v < kVoxels; ++v) {
+      const float jitter = 0.1f + 0.2f * static_cast<float>(round);
+      in.push_back(static_cast<float>(v % 100) + jitter, static_cast<float>(v / 100) + jitter,
+                   -3.0f + 0.5f * jitter);
+      in.rgba.back() = 0x01010101u * static_cast<std::uint32_t>(10 * round + v % 7);
+    }
+  PointCloud labelled = in;
+  labelled.has_label = true;
+  labelled.label.assign(in.size(), 3);
+  VoxelGrid vg;
+  ASSERT_TRUE(vg.configure({.leaf_size_m = {1.0f, 1.0f, 1.0f}}, in.size()).is_ok());
+  PointCloud hashed, sorted;
+  ASSERT_TRUE(vg.run(in, hashed).is_ok());
+  EXPECT_EQ(vg.occupied_voxels(), static_cast<std::size_t>(kVoxels));
+  ASSERT_TRUE(vg.run(labelled, sorted).is_ok());
+  ASSERT_EQ(hashed.size(), static_cast<std::size_t>(kVoxels));
+  EXPECT_EQ(hashed.x, sorted.x);
+  EXPECT_EQ(hashed.y, sorted.y);
+  EXPECT_EQ(hashed.z, sorted.z);
+  EXPECT_EQ(hashed.rgba, sorted.rgba);
+  // Voxel (i, j, -3) holds jitters 0.1, 0.3, 0.5, 0.7 (mean 0.4); PCL order: x fastest.
+  for (std::size_t o = 0; o < hashed.size(); o += 997) {
+    EXPECT_NEAR(hashed.x[o], static_cast<float>(o % 100) + 0.4f, 1e-5);
+    EXPECT_NEAR(hashed.y[o], static_cast<float>(o / 100) + 0.4f, 1e-5);
+    EXPECT_NEAR(hashed.z[o], -3.0f + 0.2f, 1e-5);
+  }
+}
+
 }  // namespace
 }  // namespace alight::kernels

@@ -9,11 +9,11 @@
 //            unorganised; normals are not carried.
 //   Centroid exact fixed-point sums, independent of the order of the points: each coordinate
 //            is summed as its offset in its voxel in steps of 2^-29 voxel (round(v·2^29/leaf)
-//            in double, minus the voxel coordinate · 2^29; ~1e-11 m at 5 mm), in int64, and
-//            the mean is formed in double. Within 1e-10 of the leaf of the exact mean, so at
-//            most a float ulp or so from a double-sum centroid (PCL sums in float). Clouds
-//            with voxel coordinates beyond ±2^20 (sort path only) are summed in double in
-//            input order instead.
+//            in double, minus the voxel coordinate · 2^29; 9e-12 m at 5 mm), in int64, and
+//            the mean is formed in double: within 2^-30 leaf of the exact mean, so at most
+//            about a float ulp from a double-sum centroid (PCL sums in float). Clouds with
+//            voxel coordinates beyond ±2^20 (sort path only) are summed in double in input
+//            order instead.
 //   Method   voxel coordinates floor(p · (1/leaf)) in float exactly as PCL computes them, so
 //            boundary points land in the same voxel as in PCL. Hash path (no labels, < 2^24
 //            points, every voxel coordinate within ±2^20): rows of points (an organised
@@ -35,9 +35,10 @@
 //            an empty output — never a silent pass-through. PCL's min_points_per_voxel default is
 //            0, which behaves like 1.
 //   Memory   configure(max_points) reserves keys, indices, scratch and records (~100 bytes/point
-//            of address space); the hash path touches ~70 bytes per record (key, sums, colour,
-//            sort buffers) plus 60 KiB of row buffers and cache, the sort path ~24 bytes/point.
-//            run() allocates only if the input exceeds max_points or `out` is below capacity.
+//            of address space); the hash path touches ~80 bytes per record (key, sums, colour,
+//            sort buffers) plus up to ~100 KiB of row buffers and cache, the sort path ~24
+//            bytes/point. run() allocates only if the input exceeds max_points or `out` is below
+//            capacity.
 //   Threads  one object per thread. With use_parallel (oneTBB builds) the sort path's key pass
 //            runs in parallel (the hash path is serial and faster); results are identical.
 #pragma once
