@@ -1,5 +1,7 @@
 // Throughput and round-trip latency of alight::engine::SpscQueue between two pinned threads,
-// side by side with boost::lockfree::spsc_queue (the anchor) in the same run.
+// side by side with boost::lockfree::spsc_queue (the anchor) in the same run. Every queue does
+// one push per element and one pop per element (ours: try_pop(T&), like Boost's pop(T&); and
+// front() + pop(), the engine's path); no bulk operations on either side.
 //
 //   Throughput  the benchmark thread (core 0) pushes batches of kBatchItems ints, a consumer
 //               thread (core 1) pops them; items_per_second counts transferred ints.

@@ -27,9 +27,10 @@
 //               is exact for the consumer and the producer.
 //   Waiting     a front() or try_pop() that finds the queue empty executes one CPU pause
 //               instruction (tens of ns) before it returns, see "Design".
-//   Measured    2-core EPYC VM, ints, both threads pinned, medians of 5 (docs/benchmarks.md,
-//               "Engine queue"): 2.2-4.5x boost::lockfree::spsc_queue's throughput in the same
-//               run at capacity 1024 and 65536; round trip 0.4 us vs Boost's 0.8-0.9 us.
+//   Measured    2-core EPYC VM (loaded), ints, both threads pinned, medians of 5
+//               (docs/benchmarks.md, "Engine queue"): 117-213 M ints/s at capacity 1024 and
+//               65536, 1.5-3.1x boost::lockfree::spsc_queue in the same run (>= 2x in half the
+//               cases); round trip 0.35-0.42 us vs Boost's 0.81-0.97 us.
 //
 // Design (why it is fast):
 //   * Each slot carries its own publication word, the slot's `turn`: the producer builds the
