@@ -69,20 +69,30 @@ void SimSourceStage::declare(ParamTable<Config>& t) {
   t.add("frames", &Config::frames, "frames", "frames to render; 0 = the whole flight", 0, 1e9);
   t.add("camera_rate_hz", &Config::camera_rate_hz, "Hz", "camera rate; 0 = the scenario's", 0,
         1000);
+  t.add("hover_start_s", &Config::hover_start_s, "s", "hold the first pose this long first", 0,
+        600);
+  t.add("hover_end_s", &Config::hover_end_s, "s", "hold the last pose this long at the end", 0,
+        600);
 }
 Status SimSourceStage::configure(const Config& c) {
   config_ = c;
   Scenario scenario;
   ALIGHT_RETURN_IF_ERROR(load_scenario(c.scenario, &scenario));
   if (c.camera_rate_hz > 0) scenario.path.camera_rate_hz = c.camera_rate_hz;
-  return Simulator::create(scenario, &sim_);
+  const double rate_hz = scenario.path.camera_rate_hz;
+  period_ns_ = static_cast<TimeNs>(std::llround(1e9 / rate_hz));
+  hover_start_frames_ = static_cast<std::size_t>(std::llround(c.hover_start_s * rate_hz));
+  hover_end_frames_ = static_cast<std::size_t>(std::llround(c.hover_end_s * rate_hz));
+  ALIGHT_RETURN_IF_ERROR(Simulator::create(scenario, &sim_));
+  if (sim_->num_frames() == 0) return Status(StatusCode::kInvalidArgument, "scenario: no frames");
+  return Status::ok();
 }
 Status SimSourceStage::start(engine::StartContext& sc) {
   const RigCalibration rig = sim_->calibration();
   sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
   sc.board().put<TruthMap>(kBoardGroundTruth, to_truth(sim_->ground_truth()));
   frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
-  count_ = sim_->num_frames();
+  count_ = hover_start_frames_ + sim_->num_frames() + hover_end_frames_;
   if (config_.frames > 0 && static_cast<std::size_t>(config_.frames) < count_)
     count_ = static_cast<std::size_t>(config_.frames);
   return Status::ok();
@@ -91,8 +101,25 @@ Status SimSourceStage::process(engine::Context& ctx) {
   if (next_ >= count_) return Status(StatusCode::kEndOfStream, "");
   auto f = frame.acquire();
   if (!f) return Status(StatusCode::kResourceExhausted, "sim_source: pool exhausted");
-  ALIGHT_RETURN_IF_ERROR(sim_->render(next_, *f));
-  ctx.set_stamp_ns(sim_->frame_stamp_ns(next_));
+  // Frame next_ of hover_start + path + hover_end: a hover frame repeats the path's first or
+  // last pose (with its own sensor noise, from seq) one camera period apart.
+  // The start hover delays the whole flight by its length.
+  const std::size_t path_frames = sim_->num_frames();
+  const bool before = next_ < hover_start_frames_;
+  const std::size_t i = before ? 0 : std::min(next_ - hover_start_frames_, path_frames - 1);
+  TimeNs stamp = sim_->frame_stamp_ns(i) + static_cast<TimeNs>(hover_start_frames_) * period_ns_;
+  if (before)
+    stamp -= static_cast<TimeNs>(hover_start_frames_ - next_) * period_ns_;
+  else if (next_ - hover_start_frames_ >= path_frames)
+    stamp += static_cast<TimeNs>(next_ - hover_start_frames_ - (path_frames - 1)) * period_ns_;
+  if (hover_start_frames_ == 0 && !before && next_ < path_frames) {
+    ALIGHT_RETURN_IF_ERROR(sim_->render(next_, *f));  // the plain flight: seq = path index
+  } else {
+    sim_->render_at(sim_->true_pose(i).T_W_B, next_, stamp, *f);
+    f->pose = sim_->odometry_pose(i);
+    f->pose.stamp_ns = stamp;
+  }
+  ctx.set_stamp_ns(stamp);
   ++next_;
   frame.publish(std::move(f));
   return Status::ok();

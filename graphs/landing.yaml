@@ -7,8 +7,12 @@
 name: landing
 clock: realtime
 nodes:
+  # The drone hovers 1 s after take-off and 1 s at the end of its path (the final assessment)
+  # before it heads for the site: the ground at the path's ends is then seen in more than the
+  # 2-3 frames that p(safe) >= 0.95 cannot be reached with.
   - {name: driver, stage: sim_source, rate_hz: 8, thread: driver, core: 0,
-     params: {scenario: graphs/scenarios/hall_high_density_low.yaml, camera_rate_hz: 4}}
+     params: {scenario: graphs/scenarios/hall_high_density_low.yaml, camera_rate_hz: 4,
+              hover_start_s: 1, hover_end_s: 1}}
   - {name: segment, stage: segment, params: {mode: model, safe_logit_bias: 1.0},
      deadline_ms: 150, on_miss: continue, core: 1}
   - {name: disparity, stage: disparity, params: {num_disparities: 64, block_size: 5},

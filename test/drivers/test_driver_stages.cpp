@@ -1,6 +1,7 @@
 // The replay_source and recorder stages in a graph: a recorded dataset replayed through the
 // prefetch thread and recorded again through the writer thread comes out bit-identical, bad
-// frames are counted and skipped, and neither stage allocates in process() after warm-up.
+// frames are counted and skipped, and neither stage allocates in process() after warm-up;
+// sim_source's take-off and final hovers.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -175,6 +176,82 @@ TEST(DriverStages, RecorderFlushesEveryQueuedFrameOnStop) {
   ASSERT_TRUE(DatasetReader::open(tmp.str() + "/out", &r).is_ok());
   EXPECT_EQ(r->num_frames(), static_cast<std::size_t>(kFrames));
   EXPECT_TRUE(r->issues().empty());
+}
+
+// sim_source's hovers: hover_start_s and hover_end_s add frames that repeat the path's first
+// and last pose, one camera period apart, around the unchanged path.
+TEST(DriverStages, SimSourceHoversAtBothEndsOfThePath) {
+  TempDir tmp("sim_hover");
+  const std::string scenario = tmp.str() + "/s.yaml";
+  {
+    std::ofstream f(scenario);
+    f << "name: hover\nseed: 3\nworld: {size_m: [6, 4]}\n"
+         "rig: {width: 64, height: 48, stereo: {fx: 50, fy: 50, cx: 31.5, cy: 23.5},\n"
+         "      rgb: {width: 64, height: 48, fx: 50, fy: 50, cx: 31.5, cy: 23.5}}\n"
+         "path: {type: waypoints, points: [[1, 2, 2], [4, 2, 2]], speed_mps: 1.5,\n"
+         "       camera_rate_hz: 4}\n";
+  }
+  Scenario sc;
+  ASSERT_TRUE(load_scenario(scenario, &sc).is_ok());
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(sc, &sim).is_ok());
+  const std::size_t path_frames = sim->num_frames();
+  ASSERT_GE(path_frames, 3u);
+
+  const std::string out = tmp.str() + "/out";
+  const std::string yaml =
+      "name: hover\nclock: replay\nnodes:\n"
+      "  - {name: driver, stage: sim_source, rate_hz: 100, thread: a,\n"
+      "     params: {scenario: '" +
+      scenario +
+      "', hover_start_s: 0.5, hover_end_s: 0.75}}\n"
+      "  - {name: rec, stage: recorder, thread: b, params: {out_dir: '" +
+      out +
+      "'}}\n"
+      "edges:\n"
+      "  - {from: driver.frame, to: rec.frame, capacity: 2, overflow: block}\n";
+  engine::GraphSpec spec;
+  ASSERT_TRUE(engine::parse_graph(yaml, "hover.yaml", &spec).is_ok());
+  engine::StageRegistry registry;
+  register_driver_stages(registry);
+  std::unique_ptr<engine::Graph> graph;
+  const Status built = engine::Graph::build(std::move(spec), registry, &graph);
+  ASSERT_TRUE(built.is_ok()) << built.message();
+  engine::Runtime rt(*graph);
+  engine::RunOptions o;
+  o.deterministic = true;
+  o.quiet = true;
+  ASSERT_TRUE(rt.run(o).is_ok());
+
+  std::unique_ptr<DatasetReader> r;
+  ASSERT_TRUE(DatasetReader::open(out, &r).is_ok());
+  const std::size_t start = 2, end = 3;  // 0.5 s and 0.75 s at 4 Hz
+  ASSERT_EQ(r->num_frames(), start + path_frames + end);
+  const TimeNs period = 250'000'000;
+  for (std::size_t i = 1; i < r->num_frames(); ++i)
+    EXPECT_GT(r->frame_stamp_ns(i), r->frame_stamp_ns(i - 1)) << i;
+  // The path keeps its own spacing, delayed by the start hover.
+  for (std::size_t k = 0; k < path_frames; ++k)
+    EXPECT_EQ(r->frame_stamp_ns(start + k), sim->frame_stamp_ns(k) + start * period) << k;
+  EXPECT_EQ(r->frame_stamp_ns(0), sim->frame_stamp_ns(0));
+  EXPECT_EQ(r->frame_stamp_ns(start + path_frames + end - 1),
+            sim->frame_stamp_ns(path_frames - 1) + (start + end) * period);
+  // Hover frames see what the first and last path frames see (depth has no sensor noise; the
+  // dataset stores it in whole millimetres).
+  Frame first, last, f;
+  ASSERT_TRUE(sim->render(0, first).is_ok());
+  ASSERT_TRUE(sim->render(path_frames - 1, last).is_ok());
+  for (std::size_t i = 0; i < r->num_frames(); ++i) {
+    const bool hover_start = i < start, hover_end = i >= start + path_frames;
+    if (!hover_start && !hover_end) continue;
+    ASSERT_TRUE(r->read(i, f).is_ok());
+    const Frame& ref = hover_start ? first : last;
+    EXPECT_LE(cv::norm(f.depth, ref.depth, cv::NORM_INF), 0.5e-3 + 1e-6) << i;
+    EXPECT_TRUE(testing::same_bytes(f.labels, ref.labels)) << i;
+  }
+  // A path frame in the middle differs from both ends (the drone moved).
+  ASSERT_TRUE(r->read(start + path_frames / 2, f).is_ok());
+  EXPECT_GT(cv::norm(f.depth, first.depth, cv::NORM_INF), 0.05);
 }
 
 }  // namespace

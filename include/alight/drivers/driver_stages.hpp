@@ -20,7 +20,13 @@ namespace alight::drivers {
 // sim_source — renders the scenario's flight, frame by frame, open loop.
 //   outputs: frame (Frame: left, right, RGB, depth, labels, noisy odometry pose)
 //   params:  scenario (path to a scenario YAML), frames (0 = the whole flight),
-//            camera_rate_hz (0 = the scenario's; lower = fewer frames along the same flight)
+//            camera_rate_hz (0 = the scenario's; lower = fewer frames along the same flight),
+//            hover_start_s, hover_end_s (0: the drone holds the path's first / last pose this
+//            long before / after the flight, as a real one does after take-off and while it
+//            runs the final assessment; without it the ground at the path's two ends is seen
+//            in only the 2-3 frames before the flight stops)
+//   frames:  hover_start, then the scripted path (its stamps delayed by hover_start), then
+//            hover_end; seq counts all of them, hover frames are one camera period apart
 //   publishes on the board: "rig" (RigCalibration), "ground_truth" (TruthMap)
 //   timestamps: the simulated sensor time of each frame
 //   example: {name: driver, stage: sim_source, params: {scenario: graphs/scenarios/x.yaml}}
@@ -30,6 +36,8 @@ class SimSourceStage final : public engine::Stage {
     std::string scenario = "graphs/scenarios/hall_high_density_low.yaml";
     std::int64_t frames = 0;
     double camera_rate_hz = 0.0;
+    double hover_start_s = 0.0;
+    double hover_end_s = 0.0;
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
@@ -41,6 +49,8 @@ class SimSourceStage final : public engine::Stage {
   Config config_;
   std::unique_ptr<Simulator> sim_;
   std::size_t next_ = 0, count_ = 0;
+  std::size_t hover_start_frames_ = 0, hover_end_frames_ = 0;
+  TimeNs period_ns_ = 0;
 };
 
 // replay_source — a recorded dataset (EuRoC/ASL layout), at its recorded timestamps.
