@@ -6,7 +6,10 @@
 // pixel tile (tile_top): for most rays that is just above the surface they hit, so a plain
 // cell march (cast_short) finds the hit in a few cells; rays that need more than kShortCells
 // cells go through the hierarchy. Both find the first crossing after the start: the hierarchy
-// only skips cells whose maximum lies below the ray.
+// only skips cells whose maximum lies below the ray. cast_packet casts a packet of rays: the
+// short march's set-up and its first kLockstepCells cells run four rays at a time with SSE2
+// (march4), each lane doing the scalar code's float operations in the same order (std::min(a,
+// b) is _mm_min_ps(b, a), and so on), so a packet's hits are bit-identical to cast()'s.
 #include <algorithm>
 
 #if defined(__SSE2__)
@@ -77,17 +80,30 @@ float World::max_height_in_box(float gx0, float gy0, float gx1, float gy1) const
             j1 = std::clamp(floor_int(gy1), 0, ncy - 1);
   float m = -1e30f;
   const int qi0 = i0 / kQuad, qi1 = i1 / kQuad, qj0 = j0 / kQuad, qj1 = j1 / kQuad;
-  if ((qi1 - qi0 + 1) * (qj1 - qj0 + 1) <= 64) {
-    for (int j = qj0; j <= qj1; ++j) {
-      const float* row = &quad_max_[static_cast<std::size_t>(j) * qnx_];
-      for (int i = qi0; i <= qi1; ++i) m = std::max(m, row[i]);
+  // The maximum of a rectangle of a grid (exact in any order: heights are never NaN).
+  auto grid_max = [&m](const std::vector<float>& grid, int stride, int ga, int gb, int ra, int rb) {
+#if defined(__SSE2__)
+    __m128 m4 = _mm_set1_ps(m);
+    for (int j = ra; j <= rb; ++j) {
+      const float* row = &grid[static_cast<std::size_t>(j) * stride];
+      int i = ga;
+      for (; i + 4 <= gb + 1; i += 4) m4 = _mm_max_ps(m4, _mm_loadu_ps(row + i));
+      for (; i <= gb; ++i) m4 = _mm_max_ps(m4, _mm_set1_ps(row[i]));
     }
-    return m;
-  }
-  for (int j = j0 / kBlock; j <= j1 / kBlock; ++j) {
-    const float* row = &block_max_[static_cast<std::size_t>(j) * bnx_];
-    for (int i = i0 / kBlock; i <= i1 / kBlock; ++i) m = std::max(m, row[i]);
-  }
+    m4 = _mm_max_ps(m4, _mm_shuffle_ps(m4, m4, _MM_SHUFFLE(1, 0, 3, 2)));
+    m4 = _mm_max_ps(m4, _mm_shuffle_ps(m4, m4, _MM_SHUFFLE(2, 3, 0, 1)));
+    m = _mm_cvtss_f32(m4);
+#else
+    for (int j = ra; j <= rb; ++j) {
+      const float* row = &grid[static_cast<std::size_t>(j) * stride];
+      for (int i = ga; i <= gb; ++i) m = std::max(m, row[i]);
+    }
+#endif
+  };
+  if ((qi1 - qi0 + 1) * (qj1 - qj0 + 1) <= 64)
+    grid_max(quad_max_, qnx_, qi0, qi1, qj0, qj1);
+  else
+    grid_max(block_max_, bnx_, i0 / kBlock, i1 / kBlock, j0 / kBlock, j1 / kBlock);
   return m;
 }
 
@@ -245,25 +261,26 @@ inline __m128i floor_int4(__m128 v) {
   // (v < float(i)) ? i - 1 : i; the mask is -1 where true.
   return _mm_add_epi32(i, _mm_castps_si128(_mm_cmplt_ps(v, _mm_cvtepi32_ps(i))));
 }
-inline __m128i clamp4(__m128i v, int lo, int hi) {
-  const __m128i vlo = _mm_set1_epi32(lo), vhi = _mm_set1_epi32(hi);
-  v = select(_mm_cmplt_epi32(v, vlo), vlo, v);
+// std::clamp(v, 0, hi) lane-wise.
+inline __m128i clamp4(__m128i v, int hi) {
+  const __m128i vhi = _mm_set1_epi32(hi);
+  v = _mm_andnot_si128(_mm_srai_epi32(v, 31), v);
   return select(_mm_cmpgt_epi32(v, vhi), vhi, v);
 }
-// Axis::init for four rays.
+// Axis::init for four rays; inv_dir is kInf where dir == 0. The scalar branches, merged: the
+// next boundary is float(cell + 1) ahead and float(cell) behind, the step is the
+// direction's sign, t_delta = |inv_dir| (kInf for a zero direction), and
+// (t_next < t) ? t : t_next is _mm_max_ps(t, t_next) (same result, NaN included).
 inline void axis_init4(float origin, __m128 dir, __m128 inv_dir, __m128 t, __m128i cell,
                        __m128i* step, __m128* t_next, __m128* t_delta) {
-  const __m128 zero = _mm_setzero_ps(), inf = _mm_set1_ps(kInf), vo = _mm_set1_ps(origin);
+  const __m128 zero = _mm_setzero_ps();
   const __m128 pos = _mm_cmpgt_ps(dir, zero), neg = _mm_cmplt_ps(dir, zero);
-  const __m128 next_pos =
-      _mm_mul_ps(_mm_sub_ps(_mm_cvtepi32_ps(_mm_add_epi32(cell, _mm_set1_epi32(1))), vo), inv_dir);
-  const __m128 next_neg = _mm_mul_ps(_mm_sub_ps(_mm_cvtepi32_ps(cell), vo), inv_dir);
-  const __m128 neg_inv = _mm_xor_ps(inv_dir, _mm_set1_ps(-0.f));
-  __m128 tn = select(pos, next_pos, select(neg, next_neg, inf));
-  *t_delta = select(pos, inv_dir, select(neg, neg_inv, inf));
-  *step = _mm_sub_epi32(_mm_and_si128(_mm_castps_si128(pos), _mm_set1_epi32(1)),
-                        _mm_and_si128(_mm_castps_si128(neg), _mm_set1_epi32(1)));
-  *t_next = select(_mm_cmplt_ps(tn, t), t, tn);
+  const __m128i boundary = _mm_sub_epi32(cell, _mm_castps_si128(pos));  // cell + 1 ahead
+  const __m128 tn = _mm_mul_ps(_mm_sub_ps(_mm_cvtepi32_ps(boundary), _mm_set1_ps(origin)), inv_dir);
+  const __m128 moving = _mm_or_ps(pos, neg);
+  *t_delta = _mm_andnot_ps(_mm_set1_ps(-0.f), inv_dir);
+  *step = _mm_sub_epi32(_mm_castps_si128(neg), _mm_castps_si128(pos));
+  *t_next = _mm_max_ps(t, select(moving, tn, _mm_set1_ps(kInf)));
 }
 }  // namespace
 #endif
@@ -291,8 +308,8 @@ void World::setup_short4(float gx, float gy, float oz, const float* dx, const fl
   auto slab = [&](float o, __m128 d_zero, __m128 inv_d, float hi) {
     const __m128 ta = _mm_mul_ps(_mm_set1_ps(-o), inv_d);
     const __m128 tb = _mm_mul_ps(_mm_set1_ps(hi - o), inv_d);
-    const __m128 swap = _mm_cmpgt_ps(ta, tb);
-    const __m128 lo = select(swap, tb, ta), up = select(swap, ta, tb);
+    // (ta > tb) ? tb : ta and (ta > tb) ? ta : tb.
+    const __m128 lo = _mm_min_ps(tb, ta), up = _mm_max_ps(ta, tb);
     t0 = select(d_zero, t0, _mm_max_ps(lo, t0));
     t1 = select(d_zero, t1, _mm_min_ps(up, t1));
     const __m128 inside = (o >= 0.f && o <= hi) ? _mm_castsi128_ps(_mm_set1_epi32(-1)) : zero;
@@ -301,8 +318,8 @@ void World::setup_short4(float gx, float gy, float oz, const float* dx, const fl
   const __m128 pass_x = slab(gx, gdx_zero, inv_gdx, static_cast<float>(ncx));
   const __m128 pass_y = slab(gy, gdy_zero, inv_gdy, static_cast<float>(ncy));
   const __m128 vgx = _mm_set1_ps(gx), vgy = _mm_set1_ps(gy);
-  const __m128i i = clamp4(floor_int4(_mm_add_ps(vgx, _mm_mul_ps(t0, gdx))), 0, ncx - 1);
-  const __m128i j = clamp4(floor_int4(_mm_add_ps(vgy, _mm_mul_ps(t0, gdy))), 0, ncy - 1);
+  const __m128i i = clamp4(floor_int4(_mm_add_ps(vgx, _mm_mul_ps(t0, gdx))), ncx - 1);
+  const __m128i j = clamp4(floor_int4(_mm_add_ps(vgy, _mm_mul_ps(t0, gdy))), ncy - 1);
   __m128i x_step, y_step;
   __m128 x_next, x_delta, y_next, y_delta;
   axis_init4(gx, gdx, inv_gdx, t0, i, &x_step, &x_next, &x_delta);
@@ -398,8 +415,9 @@ void World::march4(const float o[3], float gx, float gy, const float* dx, const 
   auto load_i = [&](const std::int32_t* p) {
     return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + k));
   };
-  auto clamp01_4 = [&](__m128 v) {
-    return select(_mm_cmplt_ps(v, zero), zero, select(_mm_cmpgt_ps(v, one), one, v));
+  auto clamp01_4 = [&](__m128 v) {  // v < 0 ? 0 : (v > 1 ? 1 : v), signed zero and NaN alike
+    const __m128 m = _mm_min_ps(one, v);
+    return _mm_andnot_ps(_mm_cmplt_ps(m, zero), m);
   };
   const float oz = o[2];
   const __m128 voz = _mm_set1_ps(oz), vgx = _mm_set1_ps(gx), vgy = _mm_set1_ps(gy);
@@ -413,9 +431,7 @@ void World::march4(const float o[3], float gx, float gy, const float* dx, const 
   __m128 sa = _mm_loadu_ps(r->t0 + k), fa = zero;
   __m128 have_fa = zero;
   __m128 active = _mm_castsi128_ps(_mm_cmpeq_epi32(load_i(r->mode), _mm_set1_epi32(1)));
-  __m128 hit_mask = zero, miss_mask = zero;
-  alignas(16) float hit_t[4], hit_fx[4], hit_fy[4];
-  alignas(16) std::int32_t hit_i[4], hit_j[4];
+  int hits_bits = 0, miss_bits = 0;
   int steps = 0;
   for (; steps < kLockstepCells && _mm_movemask_ps(active) != 0; ++steps) {
     const __m128 sb = _mm_min_ps(t1, _mm_min_ps(y_next, x_next));
@@ -458,30 +474,19 @@ void World::march4(const float o[3], float gx, float gy, const float* dx, const 
         const __m128 t = _mm_add_ps(sa, _mm_mul_ps(_mm_sub_ps(sb, sa), w));
         const __m128 hfx = clamp01_4(_mm_sub_ps(_mm_add_ps(vgx, _mm_mul_ps(t, gdx)), fi));
         const __m128 hfy = clamp01_4(_mm_sub_ps(_mm_add_ps(vgy, _mm_mul_ps(t, gdy)), fj));
-        // Each lane hits at most once: merge this step's hits into the kept values.
-        const __m128 keep = hit_mask;
-        auto merge = [&](float* dst, __m128 v) {
-          _mm_store_ps(dst, select(keep, _mm_load_ps(dst), v));
-        };
-        if (_mm_movemask_ps(keep) == 0) {
-          _mm_store_ps(hit_t, t);
-          _mm_store_ps(hit_fx, hfx);
-          _mm_store_ps(hit_fy, hfy);
-          _mm_store_si128(reinterpret_cast<__m128i*>(hit_i), i);
-          _mm_store_si128(reinterpret_cast<__m128i*>(hit_j), j);
-        } else {
-          merge(hit_t, t);
-          merge(hit_fx, hfx);
-          merge(hit_fy, hfy);
-          const __m128i ikeep = _mm_castps_si128(keep);
-          _mm_store_si128(
-              reinterpret_cast<__m128i*>(hit_i),
-              select(ikeep, _mm_load_si128(reinterpret_cast<const __m128i*>(hit_i)), i));
-          _mm_store_si128(
-              reinterpret_cast<__m128i*>(hit_j),
-              select(ikeep, _mm_load_si128(reinterpret_cast<const __m128i*>(hit_j)), j));
-        }
-        hit_mask = _mm_or_ps(hit_mask, hit);
+        alignas(16) float hit_t[4], hit_fx[4], hit_fy[4];
+        alignas(16) std::int32_t hit_i[4], hit_j[4];
+        _mm_store_ps(hit_t, t);
+        _mm_store_ps(hit_fx, hfx);
+        _mm_store_ps(hit_fy, hfy);
+        _mm_store_si128(reinterpret_cast<__m128i*>(hit_i), i);
+        _mm_store_si128(reinterpret_cast<__m128i*>(hit_j), j);
+        const int bits = _mm_movemask_ps(hit);
+        for (int l = 0; l < 4; ++l)
+          if ((bits >> l) & 1)
+            set_hit(&hits[k + l], hit_t[l], o[0], o[1], oz, dx[k + l], dy[k + l], dz[k + l],
+                    hit_i[l], hit_j[l], hit_fx[l], hit_fy[l]);
+        hits_bits |= bits;
         active = _mm_andnot_ps(hit, active);
       }
       fa = select(below, fb, fa);
@@ -491,31 +496,24 @@ void World::march4(const float o[3], float gx, float gy, const float* dx, const 
     }
     // Lanes that did not hit: leave the map's depth range or step to the next cell.
     const __m128 done = _mm_and_ps(active, _mm_cmpge_ps(sb, t1));
-    miss_mask = _mm_or_ps(miss_mask, done);
+    miss_bits |= _mm_movemask_ps(done);
     active = _mm_andnot_ps(done, active);
     const __m128 step_x = _mm_cmple_ps(x_next, y_next);
     const __m128i sx = _mm_castps_si128(step_x);
     const __m128i ia = _mm_castps_si128(active);
-    i = _mm_add_epi32(i, _mm_and_si128(ia, select(sx, x_step, izero)));
-    j = _mm_add_epi32(j, _mm_and_si128(ia, select(sx, izero, y_step)));
-    x_next = select(active, _mm_add_ps(x_next, select(step_x, x_delta, zero)), x_next);
-    y_next = select(active, _mm_add_ps(y_next, select(step_x, zero, y_delta)), y_next);
+    i = _mm_add_epi32(i, _mm_and_si128(ia, _mm_and_si128(sx, x_step)));
+    j = _mm_add_epi32(j, _mm_and_si128(ia, _mm_andnot_si128(sx, y_step)));
+    x_next = select(active, _mm_add_ps(x_next, _mm_and_ps(step_x, x_delta)), x_next);
+    y_next = select(active, _mm_add_ps(y_next, _mm_andnot_ps(step_x, y_delta)), y_next);
     const __m128i out = _mm_or_si128(
         _mm_or_si128(_mm_cmplt_epi32(i, izero), _mm_cmpgt_epi32(i, _mm_set1_epi32(ncx - 1))),
         _mm_or_si128(_mm_cmplt_epi32(j, izero), _mm_cmpgt_epi32(j, _mm_set1_epi32(ncy - 1))));
     const __m128 left = _mm_and_ps(active, _mm_castsi128_ps(out));
-    miss_mask = _mm_or_ps(miss_mask, left);
+    miss_bits |= _mm_movemask_ps(left);
     active = _mm_andnot_ps(left, active);
     sa = select(active, sb, sa);
   }
-  const int hits_bits = _mm_movemask_ps(hit_mask), miss_bits = _mm_movemask_ps(miss_mask);
   const int active_bits = _mm_movemask_ps(active);
-  if (hits_bits != 0) {
-    for (int l = 0; l < 4; ++l)
-      if ((hits_bits >> l) & 1)
-        set_hit(&hits[k + l], hit_t[l], o[0], o[1], o[2], dx[k + l], dy[k + l], dz[k + l], hit_i[l],
-                hit_j[l], hit_fx[l], hit_fy[l]);
-  }
   alignas(16) std::int32_t mode[4];
   _mm_store_si128(reinterpret_cast<__m128i*>(mode), load_i(r->mode));
   for (int l = 0; l < 4; ++l) {
@@ -718,22 +716,16 @@ namespace {
 inline int label_vertex(const float* h, int v00, int nx, float fx, float fy, float cell,
                         bool* steep) {
   const int v[4] = {v00, v00 + 1, v00 + nx, v00 + nx + 1};
-  float hmax = h[v[0]], hmin = h[v[0]];
-  int kmax = 0;
-  for (int k = 1; k < 4; ++k) {
-    if (h[v[k]] > hmax) {
-      hmax = h[v[k]];
-      kmax = k;
-    }
-    hmin = std::min(hmin, h[v[k]]);
-  }
+  const float h0 = h[v[0]], h1 = h[v[1]], h2 = h[v[2]], h3 = h[v[3]];
+  const float hmax = std::max(std::max(h0, h1), std::max(h2, h3));
+  const float hmin = std::min(std::min(h0, h1), std::min(h2, h3));
   *steep = hmax - hmin > cell;
-  if (*steep) return v[kmax];
+  if (*steep) return v[h0 == hmax ? 0 : (h1 == hmax ? 1 : (h2 == hmax ? 2 : 3))];  // the first
   return v[(fx >= 0.5f ? 1 : 0) + (fy >= 0.5f ? 2 : 0)];
 }
 }  // namespace
 
-void World::shade_grey(Hit* hit) const {
+inline void World::shade_grey_inline(Hit* hit) const {
   const int v00 = hit->j * nx_ + hit->i;
   hit->vertex = label_vertex(h_.data(), v00, nx_, hit->fx, hit->fy, cell_, &hit->steep);
   if (hit->steep) {
@@ -748,7 +740,7 @@ void World::shade_grey(Hit* hit) const {
   hit->grey = a + (b - a) * fy;
 }
 
-void World::shade_rgb(Hit* hit) const {
+inline void World::shade_rgb_inline(Hit* hit) const {
   const int v00 = hit->j * nx_ + hit->i;
   hit->vertex = label_vertex(h_.data(), v00, nx_, hit->fx, hit->fy, cell_, &hit->steep);
   if (hit->steep) {
@@ -770,6 +762,24 @@ void World::shade_rgb(Hit* hit) const {
   hit->r = out[0];
   hit->g = out[1];
   hit->b = out[2];
+}
+
+void World::shade_grey(Hit* hit) const {
+  shade_grey_inline(hit);
+}
+
+void World::shade_rgb(Hit* hit) const {
+  shade_rgb_inline(hit);
+}
+
+void World::shade_packet(Hit* hits, const std::uint8_t* is_hit, int n, bool rgb) const {
+  if (rgb) {
+    for (int k = 0; k < n; ++k)
+      if (is_hit[k]) shade_rgb_inline(&hits[k]);
+  } else {
+    for (int k = 0; k < n; ++k)
+      if (is_hit[k]) shade_grey_inline(&hits[k]);
+  }
 }
 
 }  // namespace alight::drivers::sim

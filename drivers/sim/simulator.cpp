@@ -1,4 +1,9 @@
 // Simulator: trajectory, odometry noise, rig and per-frame rendering (see simulator.hpp).
+// Rows are rendered in packets of World::kPacket pixels: ray directions, casts
+// (World::cast_packet), shading, texture, sensor noise and stores each run over the packet,
+// four pixels at a time with SSE2 (part of x86-64, so no run-time dispatch) where that pays;
+// every lane performs the scalar expression's float operations in the same order, so the
+// bytes are those of the plain per-pixel loop.
 #include "alight/drivers/simulator.hpp"
 
 #include <algorithm>
@@ -489,6 +494,8 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
     // Per kTile x kTile pixel tile: a bound on the heights its rays can hit (World::tile_top).
     constexpr int kTile = 8;
     std::array<float, 8192 / kTile + 1> tile_tops;
+    constexpr int kPacket = sim::World::kPacket;
+    sim::Hit hits[kPacket];  // outside the loops: Hit's initialisers are not free
     for (int v = 0; v < pc.height; ++v) {
       if (v % kTile == 0 && !reference_caster_) {
         const int v1 = std::min(v + kTile, pc.height) - 1;
@@ -508,14 +515,12 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
       std::uint8_t* rgb_row = cam == 2 ? out.rgb.ptr<std::uint8_t>(v) : nullptr;
       std::uint8_t* label_row = cam == 2 ? out.labels.ptr<std::uint8_t>(v) : nullptr;
       // The row in packets: directions, casts, shading, texture, sensor noise, stores.
-      constexpr int kPacket = sim::World::kPacket;
       static_assert(kPacket % kTile == 0);
       for (int u0 = 0; u0 < pc.width; u0 += kPacket) {
         const int n = std::min(kPacket, pc.width - u0);
         float dx[kPacket], dy[kPacket], dz[kPacket], top[kPacket];
         ray_directions(cp, ray_table + 2 * (static_cast<std::size_t>(v) * pc.width + u0), n, dx, dy,
                        dz);
-        sim::Hit hits[kPacket];
         std::uint8_t is_hit[kPacket];
         if (reference_caster_) {
           for (int k = 0; k < n; ++k)
@@ -528,6 +533,7 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
         // background's final colour; hit points for the texture (0 for misses).
         float colour[3][kPacket], depth[kPacket], hx[kPacket], hy[kPacket], hz[kPacket];
         std::uint8_t cls[kPacket];
+        w.shade_packet(hits, is_hit, n, cam == 2);
         for (int k = 0; k < n; ++k) {
           sim::Hit& hit = hits[k];
           if (is_hit[k]) {
@@ -536,13 +542,11 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
             hy[k] = hit.y;
             hz[k] = hit.z;
             if (cam == 2) {
-              w.shade_rgb(&hit);
               colour[0][k] = hit.r;
               colour[1][k] = hit.g;
               colour[2][k] = hit.b;
               cls[k] = static_cast<std::uint8_t>(w.vertex_class(hit.vertex));
             } else {
-              w.shade_grey(&hit);
               colour[0][k] = hit.grey;
             }
           } else {

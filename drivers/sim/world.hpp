@@ -6,6 +6,7 @@
 // holds the maximum height of each block, and a grid of 8 x 8 blocks the maximum of those,
 // so that rays skip empty space. A grid of 4 x 4 cells bounds the heights under a pixel tile's
 // footprint (tile_top), so that a tile's rays start marching just above what they can hit.
+// cast_packet casts a packet of rays with SSE2 set-up and lockstep march, bit-identical to cast().
 #pragma once
 
 #include <cstdint>
@@ -68,6 +69,8 @@ class World {
   // Fill the hit's label vertex and its grey (or RGB) colour, for a hit found by cast().
   void shade_grey(Hit* hit) const;
   void shade_rgb(Hit* hit) const;
+  // shade_rgb (rgb) or shade_grey of hits[k] for each k < n with is_hit[k].
+  void shade_packet(Hit* hits, const std::uint8_t* is_hit, int n, bool rgb) const;
 
   int nx() const { return nx_; }
   int ny() const { return ny_; }
@@ -86,6 +89,8 @@ class World {
   static constexpr int kSliceCells = 8;   // horizontal length of a tile_top slice, cells
   static constexpr int kMaxSlices = 64;
   int index(int i, int j) const { return j * nx_ + i; }
+  void shade_grey_inline(Hit* hit) const;  // shade_grey, inlined into shade_packet
+  void shade_rgb_inline(Hit* hit) const;
   // Plain cell march for descending rays: 1 hit, 0 miss, -1 gave up after kShortCells cells.
   int cast_short(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
                  Hit* hit) const;
