@@ -3,6 +3,9 @@
   DIR/rgb/data.csv        "#timestamp [ns],filename" then one "t_ns,t_ns.png" line per frame
   DIR/rgb/<t_ns>.png      BGR colour image
   DIR/labels/<t_ns>.png   8-bit SemanticClass per RGB pixel (0..10, 255 = unknown / ignored)
+
+`alight sim` writes the EuRoC form of the same layout, the images one folder down
+(DIR/rgb/data/<t_ns>.png, DIR/labels/data/<t_ns>.png); both are read.
 """
 import csv
 import os
@@ -25,8 +28,9 @@ def list_frames(root):
             if len(row) < 2:
                 raise ValueError(f"{csv_path}:{lineno}: expected 'timestamp,filename'")
             name = row[1].strip()
-            rgb = os.path.join(root, "rgb", name)
-            lab = os.path.join(root, "labels", name)
+            sub = "data" if os.path.isdir(os.path.join(root, "rgb", "data")) else ""
+            rgb = os.path.join(root, "rgb", sub, name)
+            lab = os.path.join(root, "labels", sub, name)
             if not os.path.exists(lab):
                 raise FileNotFoundError(f"{csv_path}:{lineno}: {lab} missing")
             frames.append((rgb, lab))
