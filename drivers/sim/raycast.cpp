@@ -11,6 +11,7 @@
 // (march4), each lane doing the scalar code's float operations in the same order (std::min(a,
 // b) is _mm_min_ps(b, a), and so on), so a packet's hits are bit-identical to cast()'s.
 #include <algorithm>
+#include <cstring>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -753,12 +754,28 @@ inline void World::shade_rgb_inline(Hit* hit) const {
   const float fx = hit->fx, fy = hit->fy;
   const std::uint8_t* p0 = &rgb_[3 * static_cast<std::size_t>(v00)];
   const std::uint8_t* p1 = p0 + 3 * static_cast<std::size_t>(nx_);
-  float out[3];
+  alignas(16) float out[4];
+#if defined(__SSE2__)
+  // The three channels at once (lane 3 is padding); the same operations as the loop below.
+  auto load3 = [](const std::uint8_t* p) {
+    std::uint32_t word = 0;
+    std::memcpy(&word, p, 3);
+    const __m128i z = _mm_setzero_si128();
+    const __m128i v = _mm_cvtsi32_si128(static_cast<int>(word));
+    return _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(v, z), z));
+  };
+  const __m128 vfx = _mm_set1_ps(fx), vfy = _mm_set1_ps(fy);
+  const __m128 a00 = load3(p0), a10 = load3(p0 + 3), a01 = load3(p1), a11 = load3(p1 + 3);
+  const __m128 a = _mm_add_ps(a00, _mm_mul_ps(_mm_sub_ps(a10, a00), vfx));
+  const __m128 b = _mm_add_ps(a01, _mm_mul_ps(_mm_sub_ps(a11, a01), vfx));
+  _mm_store_ps(out, _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), vfy)));
+#else
   for (int c = 0; c < 3; ++c) {
     const float a = p0[c] + (static_cast<float>(p0[3 + c]) - p0[c]) * fx;
     const float b = p1[c] + (static_cast<float>(p1[3 + c]) - p1[c]) * fx;
     out[c] = a + (b - a) * fy;
   }
+#endif
   hit->r = out[0];
   hit->g = out[1];
   hit->b = out[2];
