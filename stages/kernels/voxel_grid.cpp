@@ -22,7 +22,7 @@
 namespace alight::kernels {
 namespace {
 
-constexpr std::size_t kMaxRow = 2048;  // points per row whose keys are computed ahead (16 KiB)
+constexpr std::size_t kMaxRow = 2048;  // points per row whose keys are computed ahead
 constexpr int kCacheBits = 11;         // direct-mapped cache of recent voxels: 2048 entries
 constexpr std::uint64_t kNoKey = ~std::uint64_t{0};  // key of no voxel (non-finite point)
 constexpr int kPackedBits = 21;                      // per axis: voxel coordinates in [-2^20, 2^20)
@@ -210,9 +210,8 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
   voxel_key_.reserve(max_points);
   voxel_sum_.reserve(max_points);
   voxel_color_.reserve(max_points);
-  row_key_.reserve(2 * kMaxRow);
-  row_voxel_.reserve(2 * kMaxRow);
-  row_offset_.reserve(3 * kMaxRow);
+  static_assert(kMaxRow == kMaxRowPoints);
+  row_blocks_.resize(2);
   cache_key_.reserve(std::size_t{1} << kCacheBits);
   cache_voxel_.reserve(std::size_t{1} << kCacheBits);
   configured_ = true;
@@ -248,16 +247,11 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
       in.is_organised() && std::size_t{in.width} * in.height == n_in && in.width <= kMaxRow
           ? in.width
           : std::min<std::size_t>(kMaxRow, n_in);
-  row_key_.assign(2 * width, kNoKey);
-  row_voxel_.resize(2 * width);
-  row_offset_.resize(3 * width);
-  std::uint64_t* cur_key = row_key_.data();
-  std::uint64_t* above_key = cur_key + width;
-  std::uint32_t* cur_voxel = row_voxel_.data();
-  std::uint32_t* above_voxel = cur_voxel + width;
-  std::int32_t* const offset_x = row_offset_.data();
-  std::int32_t* const offset_y = offset_x + width;
-  std::int32_t* const offset_z = offset_y + width;
+  // Fixed strides within a block: the point loop addresses all its per-column data from two
+  // base registers (one pointer per array spilled three of them to the stack).
+  RowBlock* cur = &row_blocks_[0];
+  RowBlock* above = &row_blocks_[1];
+  std::fill(above->key, above->key + width, kNoKey);
   const float* xs = in.x.data();
   const float* ys = in.y.data();
   const float* zs = in.z.data();
@@ -267,7 +261,8 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   // non-finite points get kNoKey; false when a finite point's voxel coordinate is out of the
   // packed range (the cloud then goes to the sort path).
   auto compute_keys = [&](std::size_t begin, std::size_t m) {
-    std::int32_t* const offsets[3] = {offset_x, offset_y, offset_z};
+    std::uint64_t* const cur_key = cur->key;
+    std::int32_t* const offsets[3] = {cur->offset[0], cur->offset[1], cur->offset[2]};
     const float* const coords[3] = {xs + begin, ys + begin, zs + begin};
     int out_of_range = 0;
     std::size_t t = 0;
@@ -357,15 +352,17 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
     std::uint32_t* const cache_voxel = cache_voxel_.data();
     VoxelSum* const sums = voxel_sum_.data();  // reserved storage: push_back never moves it
     std::array<std::uint32_t, 4>* const colours = voxel_color_.data();
+    RowBlock* const row = cur;
+    const RowBlock* const prev = above;
     for (std::size_t t = 0; t < m; ++t) {
-      const std::uint64_t key = cur_key[t];
+      const std::uint64_t key = row->key[t];
       if (key == kNoKey) continue;  // not finite (they come in runs: predictable)
       // Previous point or point above, selected with a mask (a branch there mispredicts at
       // every run change); one branch for "neither" (written with && or &, the compiler
       // splits it in two, the first of which mispredicts just as often).
       const std::uint32_t same_mask = 0u - static_cast<std::uint32_t>(key == last_key);
-      std::uint32_t voxel = above_voxel[t] ^ ((above_voxel[t] ^ last_voxel) & same_mask);
-      if (__builtin_expect(std::min(key ^ last_key, key ^ above_key[t]) != 0, 0)) {
+      std::uint32_t voxel = prev->voxel[t] ^ ((prev->voxel[t] ^ last_voxel) & same_mask);
+      if (__builtin_expect(std::min(key ^ last_key, key ^ prev->key[t]) != 0, 0)) {
         const std::size_t h = cache_slot(key);
         if (cache_key[h] == key) {
           voxel = cache_voxel[h];
@@ -378,15 +375,15 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
           cache_voxel[h] = voxel;
         }
       }
-      cur_voxel[t] = voxel;
+      row->voxel[t] = voxel;
       last_key = key;
       last_voxel = voxel;
       // Integer sums: exact, so the store-to-load chains of a run of points in one voxel are
       // short (1-cycle adds) and no order has to be kept.
       VoxelSum& acc = sums[voxel];
-      acc.x += offset_x[t];
-      acc.y += offset_y[t];
-      acc.z += offset_z[t];
+      acc.x += row->offset[0][t];
+      acc.y += row->offset[1][t];
+      acc.z += row->offset[2][t];
       acc.count += 1;
       if constexpr (decltype(with_color)::value) {
         std::uint32_t* const cs = colours[voxel].data();
@@ -414,8 +411,7 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
       accumulate(std::true_type{}, begin, m);
     else
       accumulate(std::false_type{}, begin, m);
-    std::swap(cur_key, above_key);
-    std::swap(cur_voxel, above_voxel);
+    std::swap(cur, above);
   }
   const std::size_t records = voxel_key_.size();
   if (records == 0) return true;

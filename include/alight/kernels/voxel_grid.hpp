@@ -36,7 +36,7 @@
 //            0, which behaves like 1.
 //   Memory   configure(max_points) reserves keys, indices, scratch and records (~100 bytes/point
 //            of address space); the hash path touches ~80 bytes per record (key, sums, colour,
-//            sort buffers) plus up to ~100 KiB of row buffers and cache, the sort path ~24
+//            sort buffers) plus ~120 KiB of row blocks and cache, the sort path ~24
 //            bytes/point. run() allocates only if the input exceeds max_points or `out` is below
 //            capacity.
 //   Threads  one object per thread. With use_parallel (oneTBB builds) the sort path's key pass
@@ -82,9 +82,13 @@ class VoxelGrid {
   std::vector<std::uint64_t> voxel_key_;  // packed key per record (creation order)
   std::vector<VoxelSum> voxel_sum_;
   std::vector<std::array<std::uint32_t, 4>> voxel_color_;  // channel sums per record (has_color)
-  std::vector<std::uint64_t> row_key_;      // current and previous row: keys per column
-  std::vector<std::uint32_t> row_voxel_;    // and records
-  std::vector<std::int32_t> row_offset_;    // current row: fixed-point offsets, x, y, z
+  static constexpr std::size_t kMaxRowPoints = 2048;       // points per row block
+  struct RowBlock {  // one row: per column its key, record and fixed-point offsets (x, y, z)
+    std::uint64_t key[kMaxRowPoints];
+    std::uint32_t voxel[kMaxRowPoints];
+    std::int32_t offset[3][kMaxRowPoints];
+  };
+  std::vector<RowBlock> row_blocks_;        // the current and the previous row
   std::vector<std::uint64_t> cache_key_;    // direct-mapped cache of recent voxels: key
   std::vector<std::uint32_t> cache_voxel_;  // and record
   std::size_t occupied_voxels_ = 0;
