@@ -1,0 +1,110 @@
+// The packet caster (SSE2 set-up and lockstep march, World::cast_packet) against the scalar
+// caster (World::cast), ray by ray: the hit flag and every field of the hit must be the same
+// bits, for packet sizes that are and are not multiples of four, for rays along the grid axes,
+// level and rising rays, and for height bounds above, inside and below the map.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <string>
+
+#include "../../drivers/sim/noise.hpp"
+#include "../../drivers/sim/world.hpp"
+#include "alight/drivers/simulator.hpp"
+
+namespace alight::drivers {
+namespace {
+
+bool same_bits(float a, float b) {
+  return std::memcmp(&a, &b, sizeof(float)) == 0;
+}
+
+// Casts `packets` random packets from random origins over the map both ways; returns the
+// number of rays compared and counts the hits in *hits_out.
+std::size_t compare_packets(const Scenario& s, std::uint64_t seed, int packets,
+                            std::size_t* hits_out) {
+  sim::World w;
+  EXPECT_TRUE(w.build(s).is_ok()) << s.name;
+  sim::Rng rng(seed);
+  constexpr int kN = sim::World::kPacket;
+  const float x0 = static_cast<float>(w.x0()), y0 = static_cast<float>(w.y0());
+  const float ex = w.cell_m() * static_cast<float>(w.nx() - 1);
+  const float ey = w.cell_m() * static_cast<float>(w.ny() - 1);
+  std::size_t rays = 0, hits = 0;
+  for (int p = 0; p < packets; ++p) {
+    const int n = 1 + static_cast<int>(rng.below(kN));
+    const float o[3] = {x0 + ex * static_cast<float>(rng.uniform()),
+                        y0 + ey * static_cast<float>(rng.uniform()),
+                        w.zmax() + 0.05f + 3.f * static_cast<float>(rng.uniform())};
+    float dx[kN], dy[kN], dz[kN], top[kN];
+    for (int k = 0; k < n; ++k) {
+      dx[k] = static_cast<float>(rng.uniform(-1.5, 1.5));
+      dy[k] = static_cast<float>(rng.uniform(-1.5, 1.5));
+      dz[k] = static_cast<float>(rng.uniform(-1.0, -0.05));
+      switch (rng.below(12)) {  // the special cases
+        case 0:
+          dx[k] = 0.f;
+          break;
+        case 1:
+          dy[k] = 0.f;
+          break;
+        case 2:
+          dz[k] = 0.f;
+          break;
+        case 3:
+          dz[k] = 0.3f;
+          break;
+        case 4:
+          dx[k] = dy[k] = 0.f;
+          break;
+        default:
+          break;
+      }
+      switch (rng.below(4)) {
+        case 0:
+          top[k] = w.zmax();
+          break;
+        case 1:
+          top[k] = w.zmin() - 1.f;
+          break;  // the tile misses the map
+        default:
+          top[k] = w.zmin() + (w.zmax() - w.zmin()) * static_cast<float>(rng.uniform());
+      }
+    }
+    sim::Hit packet_hits[kN];
+    std::uint8_t is_hit[kN];
+    w.cast_packet(o, dx, dy, dz, top, n, packet_hits, is_hit);
+    for (int k = 0; k < n; ++k) {
+      sim::Hit h;
+      const bool hit = w.cast(o[0], o[1], o[2], dx[k], dy[k], dz[k], top[k], &h);
+      ++rays;
+      EXPECT_EQ(is_hit[k] != 0, hit) << s.name << " packet " << p << " ray " << k;
+      if (!hit || !is_hit[k]) continue;
+      ++hits;
+      const sim::Hit& q = packet_hits[k];
+      EXPECT_TRUE(same_bits(q.t, h.t) && same_bits(q.x, h.x) && same_bits(q.y, h.y) &&
+                  same_bits(q.z, h.z) && same_bits(q.fx, h.fx) && same_bits(q.fy, h.fy) &&
+                  q.i == h.i && q.j == h.j)
+          << s.name << " packet " << p << " ray " << k << ": t " << q.t << " vs " << h.t;
+    }
+  }
+  *hits_out = hits;
+  return rays;
+}
+
+TEST(SimPacket, PacketCastIsBitIdenticalToScalarCast) {
+  Scenario hall;
+  ASSERT_TRUE(
+      load_scenario(std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/hall_high_density_low.yaml",
+                    &hall)
+          .is_ok());
+  for (const Scenario& s : {hall, random_scenario(1), random_scenario(4)}) {
+    std::size_t hits = 0;
+    const std::size_t rays = compare_packets(s, 77, 400, &hits);
+    EXPECT_GT(rays, 4000u) << s.name;
+    EXPECT_GT(hits, rays / 4) << s.name;  // the comparison covers many hits, not just misses
+    EXPECT_LT(hits, rays) << s.name;
+  }
+}
+
+}  // namespace
+}  // namespace alight::drivers
