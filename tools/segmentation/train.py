@@ -8,7 +8,8 @@ Recipe (paper, Table I): SGD lr 0.05, momentum 0.9, weight decay 5e-4, polynomia
 power 0.9 down to 1e-4, iteration based; augmentation by random resize (0.75-1.5), random
 crop, flip and photometric distortion; cross entropy on the main head plus the four booster
 heads (weight 1 each), unknown pixels (255) ignored. With --minutes the iteration count is
-re-fitted after a warm-up so the run ends on time and the poly schedule still reaches its end.
+fitted after a warm-up and re-fitted every 100 iterations (the rate changes on a shared
+machine), so the run ends on time and the poly schedule still reaches its end.
 
 Options beyond the plain recipe (used for the committed model's third stage, see
 models/README.md): --ohem 0.7 is BiSeNetV2's online hard example mining (only pixels whose
@@ -183,6 +184,7 @@ def main():
     ema = None
     tty = sys.stderr.isatty()
     it = 0
+    fit_it, fit_elapsed = 0, 0.0
     while it < total:
         model.train()
         idx = rng.integers(0, len(images), a.batch)
@@ -203,11 +205,22 @@ def main():
         lv = float(loss)
         ema = lv if ema is None else 0.95 * ema + 0.05 * lv
         elapsed = time.time() - t0
-        if a.minutes and it == 20:
-            fitted = max(it + 1, int(a.minutes * 60 / (elapsed / it)))
-            print(f"\ntrain: {elapsed / it:.2f} s/iter; fitting {total} -> {fitted} iterations "
-                  f"into {a.minutes:g} min", file=sys.stderr, flush=True)
+        # Fit the iteration count to the time budget after a warm-up, then re-fit every 100
+        # iterations from the rate since the last fit: on a shared machine the rate changes
+        # by several times as other jobs come and go. The poly schedule follows the current
+        # total, so it still ends at lr_min when the time is up.
+        if a.minutes and (it == 20 or (it > 20 and it % 100 == 0)):
+            if it == 20:
+                rate = elapsed / it
+            else:
+                rate = (elapsed - fit_elapsed) / (it - fit_it)
+            left_s = a.minutes * 60 - elapsed
+            fitted = max(it + 1, it + int(left_s / rate))
+            if it == 20 or abs(fitted - total) > 0.02 * total:
+                print(f"\ntrain: {rate:.2f} s/iter; fitting {total} -> {fitted} iterations "
+                      f"into {a.minutes:g} min", file=sys.stderr, flush=True)
             total = fitted
+            fit_it, fit_elapsed = it, elapsed
         eta = elapsed / it * (total - it)
         line = (f"epoch {it // per_epoch + 1:3d}  iter {it:5d}/{total}  loss {lv:6.3f} "
                 f"(avg {ema:6.3f})  lr {lr:.5f}  elapsed {fmt_time(elapsed)}  ETA {fmt_time(eta)}")
