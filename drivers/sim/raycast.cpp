@@ -17,6 +17,7 @@
 #include <emmintrin.h>
 #endif
 
+#include "sse2_lanes.hpp"
 #include "world.hpp"
 
 namespace alight::drivers::sim {
@@ -249,19 +250,6 @@ void World::setup_short(float gx, float gy, float oz, float dx, float dy, float 
 
 #if defined(__SSE2__)
 namespace {
-// Lane-wise equivalents of the scalar expressions in setup_short: std::min(a, b) is
-// (b < a) ? b : a = _mm_min_ps(b, a), std::max(a, b) is (a < b) ? b : a = _mm_max_ps(b, a).
-inline __m128 select(__m128 mask, __m128 a, __m128 b) {
-  return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
-}
-inline __m128i select(__m128i mask, __m128i a, __m128i b) {
-  return _mm_or_si128(_mm_and_si128(mask, a), _mm_andnot_si128(mask, b));
-}
-inline __m128i floor_int4(__m128 v) {
-  const __m128i i = _mm_cvttps_epi32(v);
-  // (v < float(i)) ? i - 1 : i; the mask is -1 where true.
-  return _mm_add_epi32(i, _mm_castps_si128(_mm_cmplt_ps(v, _mm_cvtepi32_ps(i))));
-}
 // std::clamp(v, 0, hi) lane-wise.
 inline __m128i clamp4(__m128i v, int hi) {
   const __m128i vhi = _mm_set1_epi32(hi);

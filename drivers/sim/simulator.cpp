@@ -17,6 +17,7 @@
 #endif
 
 #include "noise.hpp"
+#include "sse2_lanes.hpp"
 #include "world.hpp"
 
 namespace alight::drivers {
@@ -300,13 +301,8 @@ inline SemanticClass background(const Scenario& s, float oz, float dx, float dy,
 // SSE2 where available. Each lane performs the scalar expression's float operations in the same
 // order (no FMA: drivers/ builds with -ffp-contract=off), so both paths give the same bits.
 #if defined(__SSE2__)
-inline __m128 select4(__m128 mask, __m128 a, __m128 b) {
-  return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
-}
-inline __m128i floor_int4(__m128 v) {
-  const __m128i i = _mm_cvttps_epi32(v);
-  return _mm_add_epi32(i, _mm_castps_si128(_mm_cmplt_ps(v, _mm_cvtepi32_ps(i))));
-}
+using sim::floor_int4;
+using sim::select;
 // Low 32 bits of the lane-wise product (SSE2 has only the 32 x 32 -> 64 bit multiply).
 inline __m128i mullo4(__m128i a, __m128i b) {
   const __m128i even = _mm_mul_epu32(a, b);
@@ -347,8 +343,8 @@ inline __m128 value_noise4(__m128 x, __m128 y, std::uint32_t seed) {
 // to_u8 for four values, stored as four bytes.
 inline void store_u8x4(__m128 v, std::uint8_t* out) {
   const __m128 zero = _mm_setzero_ps(), top = _mm_set1_ps(255.f);
-  const __m128 r = select4(_mm_cmple_ps(v, zero), zero,
-                           select4(_mm_cmpge_ps(v, top), top, _mm_add_ps(v, _mm_set1_ps(0.5f))));
+  const __m128 r = select(_mm_cmple_ps(v, zero), zero,
+                          select(_mm_cmpge_ps(v, top), top, _mm_add_ps(v, _mm_set1_ps(0.5f))));
   const __m128i i = _mm_cvttps_epi32(r);
   const __m128i b = _mm_packus_epi16(_mm_packs_epi32(i, i), _mm_setzero_si128());
   const int word = _mm_cvtsi128_si32(b);
@@ -436,7 +432,7 @@ inline void compose(const float* colour, const float* d, const std::uint8_t* is_
     const __m128 mask = _mm_castsi128_ps(_mm_cmpgt_epi32(hit32, _mm_setzero_si128()));
     const __m128 c = _mm_loadu_ps(colour + k);
     const __m128 v =
-        _mm_add_ps(select4(mask, _mm_mul_ps(c, _mm_loadu_ps(d + k)), c), _mm_loadu_ps(noise + k));
+        _mm_add_ps(select(mask, _mm_mul_ps(c, _mm_loadu_ps(d + k)), c), _mm_loadu_ps(noise + k));
     if (stride == 1) {
       store_u8x4(v, out + k);
     } else {
