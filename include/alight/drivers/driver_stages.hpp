@@ -21,10 +21,10 @@ namespace alight::drivers {
 //   outputs: frame (Frame: left, right, RGB, depth, labels, noisy odometry pose)
 //   params:  scenario (path to a scenario YAML), frames (0 = the whole flight),
 //            camera_rate_hz (0 = the scenario's; lower = fewer frames along the same flight),
-//            hover_start_s, hover_end_s (0: the drone holds the path's first / last pose this
-//            long before / after the flight, as a real one does after take-off and while it
-//            runs the final assessment; without it the ground at the path's two ends is seen
-//            in only the 2-3 frames before the flight stops)
+//            hover_start_s, hover_end_s (default 0 s: how long the drone holds the path's
+//            first / last pose before / after the flight, as a real one does after take-off
+//            and while it runs the final assessment; without them the ground at the path's
+//            two ends is seen in only the 2-3 frames before the flight stops)
 //   frames:  hover_start, then the scripted path (its stamps delayed by hover_start), then
 //            hover_end; seq counts all of them, hover frames are one camera period apart
 //   publishes on the board: "rig" (RigCalibration), "ground_truth" (TruthMap)
