@@ -102,23 +102,26 @@ Status SimSourceStage::process(engine::Context& ctx) {
   auto f = frame.acquire();
   if (!f) return Status(StatusCode::kResourceExhausted, "sim_source: pool exhausted");
   // Frame next_ of hover_start + path + hover_end: a hover frame repeats the path's first or
-  // last pose (with its own sensor noise, from seq) one camera period apart.
-  // The start hover delays the whole flight by its length.
+  // last pose (with its own sensor noise, from seq) one camera period after the previous
+  // frame; the start hover delays the whole path by its length. Without a start hover this is
+  // exactly Simulator::render(next_) for the path's frames.
   const std::size_t path_frames = sim_->num_frames();
-  const bool before = next_ < hover_start_frames_;
-  const std::size_t i = before ? 0 : std::min(next_ - hover_start_frames_, path_frames - 1);
-  TimeNs stamp = sim_->frame_stamp_ns(i) + static_cast<TimeNs>(hover_start_frames_) * period_ns_;
-  if (before)
-    stamp -= static_cast<TimeNs>(hover_start_frames_ - next_) * period_ns_;
-  else if (next_ - hover_start_frames_ >= path_frames)
-    stamp += static_cast<TimeNs>(next_ - hover_start_frames_ - (path_frames - 1)) * period_ns_;
-  if (hover_start_frames_ == 0 && !before && next_ < path_frames) {
-    ALIGHT_RETURN_IF_ERROR(sim_->render(next_, *f));  // the plain flight: seq = path index
+  const TimeNs delay = static_cast<TimeNs>(hover_start_frames_) * period_ns_;
+  std::size_t i = 0;  // the path frame whose pose this frame has
+  TimeNs stamp = 0;
+  if (next_ < hover_start_frames_) {
+    stamp = sim_->frame_stamp_ns(0) + static_cast<TimeNs>(next_) * period_ns_;
+  } else if (next_ - hover_start_frames_ < path_frames) {
+    i = next_ - hover_start_frames_;
+    stamp = sim_->frame_stamp_ns(i) + delay;
   } else {
-    sim_->render_at(sim_->true_pose(i).T_W_B, next_, stamp, *f);
-    f->pose = sim_->odometry_pose(i);
-    f->pose.stamp_ns = stamp;
+    i = path_frames - 1;
+    stamp = sim_->frame_stamp_ns(i) + delay +
+            static_cast<TimeNs>(next_ - hover_start_frames_ - i) * period_ns_;
   }
+  sim_->render_at(sim_->true_pose(i).T_W_B, next_, stamp, *f);
+  f->pose = sim_->odometry_pose(i);
+  f->pose.stamp_ns = stamp;
   ctx.set_stamp_ns(stamp);
   ++next_;
   frame.publish(std::move(f));

@@ -31,14 +31,8 @@ inline std::uint32_t hash_finalise(std::uint32_t h) {
 
 // A fast 32-bit hash of a 2D lattice point and a seed (lowbias32-style mixing).
 inline std::uint32_t hash2(std::int32_t x, std::int32_t y, std::uint32_t seed) {
-  std::uint32_t h = static_cast<std::uint32_t>(x) * kHashX ^
-                    static_cast<std::uint32_t>(y) * kHashY ^ seed * kHashSeed;
-  h ^= h >> 16;
-  h *= 0x7feb352du;
-  h ^= h >> 15;
-  h *= 0x846ca68bu;
-  h ^= h >> 16;
-  return h;
+  return hash_finalise(static_cast<std::uint32_t>(x) * kHashX ^
+                       static_cast<std::uint32_t>(y) * kHashY ^ seed * kHashSeed);
 }
 
 // splitmix64 generator with uniform and approximately normal draws.

@@ -36,6 +36,18 @@ inline Scenario flat_scenario(int width = 80, int height = 60) {
   return s;
 }
 
+// flat_scenario at 64 x 48 with sensor noise and six boxes and cylinders: the small recorded
+// dataset the dataset and driver-stage tests write and replay.
+inline Scenario recording_scenario() {
+  Scenario s = flat_scenario(64, 48);
+  s.image_noise = 2.0;
+  ObstacleGenerator g;
+  g.count = 6;
+  g.types = {ObstacleType::kBox, ObstacleType::kCylinder};
+  s.generators.push_back(g);
+  return s;
+}
+
 // FNV-1a over bytes.
 inline std::uint64_t fnv1a(const void* data, std::size_t n,
                            std::uint64_t h = 1469598103934665603ULL) {

@@ -17,12 +17,7 @@ using testing::TempDir;
 // Renders `frames` frames of the flat scenario (with a few obstacles) into dir.
 void record(const std::string& dir, int frames, DepthFormat depth,
             std::unique_ptr<Simulator>* sim_out) {
-  Scenario s = testing::flat_scenario(64, 48);
-  s.image_noise = 2.0;
-  ObstacleGenerator g;
-  g.count = 6;
-  g.types = {ObstacleType::kBox, ObstacleType::kCylinder};
-  s.generators.push_back(g);
+  const Scenario s = testing::recording_scenario();
   std::unique_ptr<Simulator> sim;
   ASSERT_TRUE(Simulator::create(s, &sim).is_ok());
   DatasetWriter::Config wc;
@@ -31,7 +26,9 @@ void record(const std::string& dir, int frames, DepthFormat depth,
   ASSERT_TRUE(DatasetWriter::open(dir, sim->calibration(), wc, &w).is_ok());
   const TimeNs last = sim->frame_stamp_ns(frames - 1);
   for (const Pose& p : sim->odometry())
-    if (p.stamp_ns <= last) ASSERT_TRUE(w->write_pose(p).is_ok());
+    if (p.stamp_ns <= last) {
+      ASSERT_TRUE(w->write_pose(p).is_ok());
+    }
   Frame f;
   for (int i = 0; i < frames; ++i) {
     ASSERT_TRUE(sim->render(i, f).is_ok());
@@ -97,7 +94,9 @@ TEST(Dataset, RoundTripIsBitIdentical) {
     ASSERT_TRUE(sim->render(i, want).is_ok());
     ASSERT_TRUE(r->read(i, got).is_ok());
     if (i == 1) left_buffer = got.left.data;
-    if (i > 1) EXPECT_EQ(left_buffer, got.left.data) << "reader must reuse the frame's buffers";
+    if (i > 1) {
+      EXPECT_EQ(left_buffer, got.left.data) << "reader must reuse the frame's buffers";
+    }
     EXPECT_EQ(got.stamp_ns, want.stamp_ns);
     EXPECT_TRUE(testing::same_bytes(got.left, want.left));
     EXPECT_TRUE(testing::same_bytes(got.right, want.right));

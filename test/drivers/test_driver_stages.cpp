@@ -22,12 +22,7 @@ using testing::TempDir;
 constexpr int kFrames = 14;
 
 void record_input(const std::string& dir) {
-  Scenario s = testing::flat_scenario(64, 48);
-  s.image_noise = 2.0;
-  ObstacleGenerator g;
-  g.count = 6;
-  g.types = {ObstacleType::kBox, ObstacleType::kCylinder};
-  s.generators.push_back(g);
+  const Scenario s = testing::recording_scenario();
   std::unique_ptr<Simulator> sim;
   ASSERT_TRUE(Simulator::create(s, &sim).is_ok());
   std::unique_ptr<DatasetWriter> w;
