@@ -127,7 +127,7 @@ const AlightStages& alight_stages() {
   static AlightStages s = [] {
     AlightStages st;
     if (!std::filesystem::exists(input_path()) ||
-        !kernels::read_pcd(input_path(), st.input).is_ok())
+        !kernels::read_pcd(input_path(), st.input, {.positions_only = true}).is_ok())
       return st;
     AlightChain chain(st.input.size());
     if (!chain.run(st.input)) return st;
@@ -194,6 +194,44 @@ void BM_Alight_Voxel(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(k.run(s.input, out));
   state.counters["out"] = double(out.size());
 }
+// The same voxel grid with colour on both sides: alight averages its packed rgba, PCL's
+// PointXYZRGBA grid averages r, g, b and a (downsample_all_data, its default).
+struct ColourInputs {
+  kernels::PointCloud alight;
+  pcl::PointCloud<pcl::PointXYZRGBA>::Ptr pcl;
+  bool ok = false;
+};
+const ColourInputs& colour_inputs() {
+  static ColourInputs s = [] {
+    ColourInputs c;
+    if (!std::filesystem::exists(input_path()) ||
+        !kernels::read_pcd(input_path(), c.alight).is_ok() || !c.alight.has_color)
+      return c;
+    c.pcl = pcl_reference::to_pcl_rgba(c.alight);
+    c.ok = true;
+    return c;
+  }();
+  return s;
+}
+void BM_Pcl_VoxelWithColour(benchmark::State& state) {
+  const auto& s = colour_inputs();
+  if (!s.ok) return state.SkipWithError("data missing");
+  pcl::PointCloud<pcl::PointXYZRGBA> out;
+  pcl::VoxelGrid<pcl::PointXYZRGBA> vg;
+  vg.setInputCloud(s.pcl);
+  vg.setLeafSize(kLeaf, kLeaf, kLeaf);
+  for (auto _ : state) vg.filter(out);
+  state.counters["out"] = double(out.size());
+}
+void BM_Alight_VoxelWithColour(benchmark::State& state) {
+  const auto& s = colour_inputs();
+  if (!s.ok) return state.SkipWithError("data missing");
+  kernels::VoxelGrid k;
+  (void)k.configure({.leaf_size_m = {kLeaf, kLeaf, kLeaf}}, s.alight.size());
+  kernels::PointCloud out;
+  for (auto _ : state) benchmark::DoNotOptimize(k.run(s.alight, out));
+  state.counters["out"] = double(out.size());
+}
 void BM_Alight_Outliers(benchmark::State& state) {
   const auto& s = alight_stages();
   if (!s.ok) return state.SkipWithError("data missing");
@@ -232,6 +270,8 @@ void BM_Alight_Chain(benchmark::State& state) {
 
 BENCHMARK(BM_Pcl_Voxel)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Alight_Voxel)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Pcl_VoxelWithColour)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Alight_VoxelWithColour)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Pcl_Outliers)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Alight_Outliers)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Pcl_Mls)->Unit(benchmark::kMillisecond);

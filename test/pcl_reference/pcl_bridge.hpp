@@ -18,6 +18,23 @@ inline pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const kernels::PointCloud& c) 
   return out;
 }
 
+// With colour: alight's packed 0xAARRGGBB is PCL's rgba field.
+inline pcl::PointCloud<pcl::PointXYZRGBA>::Ptr to_pcl_rgba(const kernels::PointCloud& c) {
+  auto out = std::make_shared<pcl::PointCloud<pcl::PointXYZRGBA>>();
+  out->resize(c.size());
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    pcl::PointXYZRGBA& p = (*out)[i];
+    p.x = c.x[i];
+    p.y = c.y[i];
+    p.z = c.z[i];
+    p.rgba = c.has_color ? c.rgba[i] : 0u;
+  }
+  out->width = static_cast<std::uint32_t>(c.size());
+  out->height = 1;
+  out->is_dense = c.count_finite() == c.size();
+  return out;
+}
+
 inline kernels::PointCloud from_pcl(const pcl::PointCloud<pcl::PointXYZ>& c) {
   kernels::PointCloud out;
   out.reserve(c.size());
