@@ -718,14 +718,14 @@ inline void World::shade_grey_inline(Hit* hit) const {
   const int v00 = hit->j * nx_ + hit->i;
   hit->vertex = label_vertex(h_.data(), v00, nx_, hit->fx, hit->fy, cell_, &hit->steep);
   if (hit->steep) {
-    hit->grey = grey_[hit->vertex];
+    hit->grey = colour_[4 * static_cast<std::size_t>(hit->vertex) + 3];
     return;
   }
   const float fx = hit->fx, fy = hit->fy;
-  const std::uint8_t* g0 = &grey_[v00];
-  const std::uint8_t* g1 = g0 + nx_;
-  const float a = g0[0] + (static_cast<float>(g0[1]) - g0[0]) * fx;
-  const float b = g1[0] + (static_cast<float>(g1[1]) - g1[0]) * fx;
+  const std::uint8_t* g0 = &colour_[4 * static_cast<std::size_t>(v00) + 3];
+  const std::uint8_t* g1 = g0 + 4 * static_cast<std::size_t>(nx_);
+  const float a = g0[0] + (static_cast<float>(g0[4]) - g0[0]) * fx;
+  const float b = g1[0] + (static_cast<float>(g1[4]) - g1[0]) * fx;
   hit->grey = a + (b - a) * fy;
 }
 
@@ -733,34 +733,35 @@ inline void World::shade_rgb_inline(Hit* hit) const {
   const int v00 = hit->j * nx_ + hit->i;
   hit->vertex = label_vertex(h_.data(), v00, nx_, hit->fx, hit->fy, cell_, &hit->steep);
   if (hit->steep) {
-    const std::uint8_t* p = &rgb_[3 * static_cast<std::size_t>(hit->vertex)];
+    const std::uint8_t* p = &colour_[4 * static_cast<std::size_t>(hit->vertex)];
     hit->r = p[0];
     hit->g = p[1];
     hit->b = p[2];
     return;
   }
   const float fx = hit->fx, fy = hit->fy;
-  const std::uint8_t* p0 = &rgb_[3 * static_cast<std::size_t>(v00)];
-  const std::uint8_t* p1 = p0 + 3 * static_cast<std::size_t>(nx_);
+  const std::uint8_t* p0 = &colour_[4 * static_cast<std::size_t>(v00)];
+  const std::uint8_t* p1 = p0 + 4 * static_cast<std::size_t>(nx_);
   alignas(16) float out[4];
 #if defined(__SSE2__)
-  // The three channels at once (lane 3 is padding); the same operations as the loop below.
+  // The three channels at once (lane 3, the grey, is computed and dropped); the same operations
+  // as the loop below.
   auto load3 = [](const std::uint8_t* p) {
     std::uint32_t word = 0;
-    std::memcpy(&word, p, 3);
+    std::memcpy(&word, p, 4);
     const __m128i z = _mm_setzero_si128();
     const __m128i v = _mm_cvtsi32_si128(static_cast<int>(word));
     return _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(v, z), z));
   };
   const __m128 vfx = _mm_set1_ps(fx), vfy = _mm_set1_ps(fy);
-  const __m128 a00 = load3(p0), a10 = load3(p0 + 3), a01 = load3(p1), a11 = load3(p1 + 3);
+  const __m128 a00 = load3(p0), a10 = load3(p0 + 4), a01 = load3(p1), a11 = load3(p1 + 4);
   const __m128 a = _mm_add_ps(a00, _mm_mul_ps(_mm_sub_ps(a10, a00), vfx));
   const __m128 b = _mm_add_ps(a01, _mm_mul_ps(_mm_sub_ps(a11, a01), vfx));
   _mm_store_ps(out, _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), vfy)));
 #else
   for (int c = 0; c < 3; ++c) {
-    const float a = p0[c] + (static_cast<float>(p0[3 + c]) - p0[c]) * fx;
-    const float b = p1[c] + (static_cast<float>(p1[3 + c]) - p1[c]) * fx;
+    const float a = p0[c] + (static_cast<float>(p0[4 + c]) - p0[c]) * fx;
+    const float b = p1[c] + (static_cast<float>(p1[4 + c]) - p1[c]) * fx;
     out[c] = a + (b - a) * fy;
   }
 #endif

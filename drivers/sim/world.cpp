@@ -267,8 +267,7 @@ void World::bake_colours(const Scenario& s) {
                          static_cast<float>(s.lighting.brightness * s.lighting.tint[1]),
                          static_cast<float>(s.lighting.brightness * s.lighting.tint[2])};
   const std::uint32_t seed = static_cast<std::uint32_t>(mix64(s.seed));
-  rgb_.assign(static_cast<std::size_t>(nx_) * ny_ * 3, 0);
-  grey_.assign(static_cast<std::size_t>(nx_) * ny_, 0);
+  colour_.assign(static_cast<std::size_t>(nx_) * ny_ * 4, 0);
   const float inv2c = 0.5f / cell_;
   for (int j = 0; j < ny_; ++j) {
     for (int i = 0; i < nx_; ++i) {
@@ -305,9 +304,9 @@ void World::bake_colours(const Scenario& s) {
         const float albedo = (pc.a[ch] + (pc.b[ch] - pc.a[ch]) * n) * tint[ch] * jitter[jc][ch];
         out[ch] = clamp01(albedo * grout * lambert * gain[ch]);
       }
-      std::uint8_t* px = &rgb_[3 * static_cast<std::size_t>(v)];
+      std::uint8_t* px = &colour_[4 * static_cast<std::size_t>(v)];
       for (int ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>(out[ch] * 255.f + 0.5f);
-      grey_[v] = static_cast<std::uint8_t>(
+      px[3] = static_cast<std::uint8_t>(
           clamp01(0.299f * out[0] + 0.587f * out[1] + 0.114f * out[2]) * 255.f + 0.5f);
     }
   }

@@ -136,8 +136,9 @@ class World {
   int snx_ = 0, sny_ = 0;
   std::vector<std::uint8_t> cls_, flags_, palette_;
   std::vector<std::uint16_t> object_;  // 0 = terrain, else obstacle index + 1
-  std::vector<std::uint8_t> rgb_;      // 3 per vertex, shaded
-  std::vector<std::uint8_t> grey_;
+  // Shaded colour per vertex: r, g, b, grey (one 4-byte word: the shading of a hit reads
+  // one cache line per vertex row, and the RGB lanes load with one aligned 32-bit load).
+  std::vector<std::uint8_t> colour_;
   std::vector<Obstacle> obstacles_;  // explicit + generated
   std::vector<std::array<float, 3>> object_tint_;
 };
