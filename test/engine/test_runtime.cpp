@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -235,29 +236,46 @@ TEST(Runtime, DeterministicModeCountsMissesButIgnoresTheirPolicies) {
 }
 
 // A stage that allocates on every call, to show the allocation check can fail.
+// Allocates once per call, through operator new (a std::vector) or through the C allocator
+// (as OpenCV's cv::fastMalloc and C libraries do).
 class AllocatingStage final : public Stage {
  public:
   struct Config {};
+  explicit AllocatingStage(bool c_allocator = false) : c_allocator_(c_allocator) {}
   static void declare(ParamTable<Config>&) {}
   Status configure(const Config&) { return Status::ok(); }
   Status process(Context&) override {
-    std::vector<int> v(16, 1);
+    int extra = 0;
+    if (c_allocator_) {
+      // Through a volatile pointer, so the compiler cannot drop the malloc/free pair.
+      void* volatile p = std::malloc(64);
+      extra = p != nullptr ? 0 : 1;
+      std::free(p);
+    } else {
+      std::vector<int> v(16, 1);
+      extra = v[3] - 1;
+    }
     auto m = out.acquire();
-    m->value = in.get().value + v[3] - 1;
+    m->value = in.get().value + extra;
     out.publish(std::move(m));
     return Status::ok();
   }
   Input<testing::Tick> in{this, "in"};
   Output<testing::Tick> out{this, "out"};
+
+ private:
+  bool c_allocator_;
 };
 
-RunSummary run_for_allocations(bool allocate) {
+enum class Allocates { kNo, kOperatorNew, kMalloc };
+
+RunSummary run_for_allocations(Allocates allocate) {
   GraphSpec spec;
   auto src = std::make_unique<CounterSource>();
   EXPECT_TRUE(src->configure({3000, 1.0}).is_ok());
   spec.add_node("src", std::move(src));
-  if (allocate)
-    spec.add_node("work", std::make_unique<AllocatingStage>());
+  if (allocate != Allocates::kNo)
+    spec.add_node("work", std::make_unique<AllocatingStage>(allocate == Allocates::kMalloc));
   else
     spec.add_node("work", std::make_unique<BusyStage>());
   spec.add_node("sink", std::make_unique<SeqCheckSink>());
@@ -273,7 +291,7 @@ RunSummary run_for_allocations(bool allocate) {
 }
 
 TEST(Runtime, ZeroHeapAllocationsInSteadyState) {
-  const RunSummary r = run_for_allocations(false);
+  const RunSummary r = run_for_allocations(Allocates::kNo);
   ASSERT_TRUE(r.alloc_counted);
   ASSERT_TRUE(r.warmed_up);
   EXPECT_EQ(r.allocs_in_process_after_warmup, 0u);
@@ -281,9 +299,21 @@ TEST(Runtime, ZeroHeapAllocationsInSteadyState) {
 }
 
 TEST(Runtime, AllocationCheckCatchesAnAllocatingStage) {
-  const RunSummary r = run_for_allocations(true);
+  const RunSummary r = run_for_allocations(Allocates::kOperatorNew);
   ASSERT_TRUE(r.warmed_up);
   EXPECT_GE(r.allocs_in_process_after_warmup, 2800u);
+}
+
+// OpenCV and C libraries allocate with malloc, not operator new: the counter must see those
+// too. Sanitizer builds keep their own malloc and count operator new only.
+TEST(Runtime, AllocationCheckSeesTheCAllocator) {
+#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "sanitizer build: the C allocator belongs to the sanitizer";
+#else
+  const RunSummary r = run_for_allocations(Allocates::kMalloc);
+  ASSERT_TRUE(r.warmed_up);
+  EXPECT_GE(r.allocs_in_process_after_warmup, 2800u);
+#endif
 }
 
 TEST(Runtime, TraceIsValidJsonWithPairedEvents) {

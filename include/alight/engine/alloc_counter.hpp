@@ -1,14 +1,16 @@
 // Heap-allocation accounting, so a run can prove that process() does not allocate.
 //
 // The counter itself lives in the object library alight_alloc_counter, which replaces the
-// global operator new/delete. The engine sees it through weak symbols: a program that does
-// not link it still runs, and reports allocation counts as unavailable.
+// C allocator's entry points (malloc, calloc, realloc and the aligned ones, forwarding to
+// glibc's) and the global operator new/delete; sanitizer builds count operator new only. The engine
+// sees it through weak symbols: a program that does not link it still runs, and reports allocation
+// counts as unavailable.
 #pragma once
 
 #include <cstdint>
 
 extern "C" {
-// Total operator-new calls in the process so far.
+// Total heap allocations in the process so far.
 std::uint64_t alight_alloc_total() __attribute__((weak));
 // Calls made while the calling thread was inside a stage's process().
 std::uint64_t alight_alloc_in_process() __attribute__((weak));
