@@ -1,6 +1,7 @@
 #include "alight/kernels/voxel_grid.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -22,8 +23,7 @@
 namespace alight::kernels {
 namespace {
 
-constexpr std::size_t kMaxRow = 2048;  // points per row whose keys are computed ahead
-constexpr int kCacheBits = 11;         // direct-mapped cache of recent voxels: 2048 entries
+constexpr std::size_t kMaxRow = 2048;                // points per row whose keys are computed ahead
 constexpr std::uint64_t kNoKey = ~std::uint64_t{0};  // key of no voxel (non-finite point)
 constexpr int kPackedBits = 21;                      // per axis: voxel coordinates in [-2^20, 2^20)
 constexpr std::int32_t kPackedBias = 1 << (kPackedBits - 1);
@@ -70,25 +70,24 @@ inline std::uint32_t mean_colour(const Sum* channel_sums, double inv_count) {
   return packed;
 }
 
-inline std::size_t cache_slot(std::uint64_t key) {
-  return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - kCacheBits));
-}
-
 #if defined(__x86_64__) && defined(__GNUC__)
 #define ALIGHT_VOXEL_AVX2 1
 // The hash path's key pass eight points at a time (AVX2, chosen at run time): the same
 // arithmetic as the SSE2 and scalar code (floor, then offsets by mulpd, subpd, mulpd,
 // cvtpd2dq), so the same keys and offsets bit for bit. Handles m rounded down to a multiple of
-// 8; returns non-zero when a finite point is out of the packed range.
+// 8; returns non-zero when a finite point is out of the packed range. Sets the finite points'
+// bits in `finite_bits` (zeroed by the caller); eight non-finite points in a row are skipped
+// (their keys and offsets are left as they were: the point loop never reads them).
 __attribute__((target("avx2"))) int voxel_keys_avx2(const float* const coords[3], std::size_t m,
                                                     const float inv[3], const double inv_d[3],
-                                                    std::uint64_t* keys,
-                                                    std::int32_t* const offsets[3]) {
+                                                    std::uint64_t* keys, std::int64_t (*offsets)[4],
+                                                    std::uint64_t* finite_bits) {
   int out_of_range = 0;
   const __m256 zero = _mm256_setzero_ps();
   const __m256i bias = _mm256_set1_epi32(kPackedBias);
   const __m256d magic = _mm256_set1_pd(kRoundMagic);
   const __m256i low_dwords = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+  const __m256i ones = _mm256_set1_epi32(1);
   for (std::size_t t = 0; t + 8 <= m; t += 8) {
     __m256 p[3];
     __m256 finite = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
@@ -96,7 +95,10 @@ __attribute__((target("avx2"))) int voxel_keys_avx2(const float* const coords[3]
       p[a] = _mm256_loadu_ps(coords[a] + t);
       finite = _mm256_and_ps(finite, _mm256_cmp_ps(_mm256_sub_ps(p[a], p[a]), zero, _CMP_EQ_OQ));
     }
-    __m256i coord[3], above_range = _mm256_setzero_si256();
+    const int finite_mask = _mm256_movemask_ps(finite);
+    if (finite_mask == 0) continue;  // NaN comes in runs (invalid depth): predictable
+    finite_bits[t >> 6] |= static_cast<std::uint64_t>(finite_mask) << (t & 63);
+    __m256i coord[3], offset[3], above_range = _mm256_setzero_si256();
     for (int a = 0; a < 3; ++a) {
       const __m256 f = _mm256_mul_ps(p[a], _mm256_set1_ps(inv[a]));
       const __m256i floored = _mm256_cvttps_epi32(_mm256_floor_ps(f));
@@ -110,9 +112,27 @@ __attribute__((target("avx2"))) int voxel_keys_avx2(const float* const coords[3]
       const __m256i rounded = _mm256_set_m128i(
           _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(hi), low_dwords)),
           _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(lo), low_dwords)));
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(offsets[a] + t),
-                          _mm256_sub_epi32(rounded, _mm256_slli_epi32(floored, kFixedBits)));
+      offset[a] = _mm256_sub_epi32(rounded, _mm256_slli_epi32(floored, kFixedBits));
     }
+    // Interleave to (x, y, z, 1) per point, widened to int64: one 32-byte add per point in
+    // the point loop.
+    const __m256i xy_lo = _mm256_unpacklo_epi32(offset[0], offset[1]);  // points 0 1 | 4 5
+    const __m256i xy_hi = _mm256_unpackhi_epi32(offset[0], offset[1]);  // points 2 3 | 6 7
+    const __m256i z1_lo = _mm256_unpacklo_epi32(offset[2], ones);
+    const __m256i z1_hi = _mm256_unpackhi_epi32(offset[2], ones);
+    const __m256i p04 = _mm256_unpacklo_epi64(xy_lo, z1_lo);
+    const __m256i p15 = _mm256_unpackhi_epi64(xy_lo, z1_lo);
+    const __m256i p26 = _mm256_unpacklo_epi64(xy_hi, z1_hi);
+    const __m256i p37 = _mm256_unpackhi_epi64(xy_hi, z1_hi);
+    __m256i* const out = reinterpret_cast<__m256i*>(offsets + t);
+    _mm256_store_si256(out + 0, _mm256_cvtepi32_epi64(_mm256_castsi256_si128(p04)));
+    _mm256_store_si256(out + 1, _mm256_cvtepi32_epi64(_mm256_castsi256_si128(p15)));
+    _mm256_store_si256(out + 2, _mm256_cvtepi32_epi64(_mm256_castsi256_si128(p26)));
+    _mm256_store_si256(out + 3, _mm256_cvtepi32_epi64(_mm256_castsi256_si128(p37)));
+    _mm256_store_si256(out + 4, _mm256_cvtepi32_epi64(_mm256_extracti128_si256(p04, 1)));
+    _mm256_store_si256(out + 5, _mm256_cvtepi32_epi64(_mm256_extracti128_si256(p15, 1)));
+    _mm256_store_si256(out + 6, _mm256_cvtepi32_epi64(_mm256_extracti128_si256(p26, 1)));
+    _mm256_store_si256(out + 7, _mm256_cvtepi32_epi64(_mm256_extracti128_si256(p37, 1)));
     above_range =
         _mm256_and_si256(_mm256_srli_epi32(above_range, kPackedBits), _mm256_castps_si256(finite));
     out_of_range |= _mm256_movemask_ps(_mm256_castsi256_ps(
@@ -136,7 +156,132 @@ __attribute__((target("avx2"))) int voxel_keys_avx2(const float* const coords[3]
 }
 #endif
 
+// Lane types for the record updates: GCC vector extensions, so one source compiles to SSE2
+// (the baseline build) and to AVX2 in the dispatched copy.
+typedef std::int64_t Sum4 __attribute__((vector_size(32), may_alias));
+typedef std::uint32_t Channels4 __attribute__((vector_size(16), may_alias));
+
+// Packed rgba → four uint32 channels (byte c → lane c). GCC's own lowering of the byte
+// widening is scalar; SSE2's unpacks are in both copies of the point loop.
+inline Channels4 channels_of(std::uint32_t rgba) {
+#ifdef __SSE2__
+  const __m128i zero = _mm_setzero_si128();
+  const __m128i c =
+      _mm_unpacklo_epi16(_mm_unpacklo_epi8(_mm_cvtsi32_si128(static_cast<int>(rgba)), zero), zero);
+  Channels4 out;
+  std::memcpy(&out, &c, sizeof out);
+  return out;
+#else
+  return Channels4{rgba & 0xffu, (rgba >> 8) & 0xffu, (rgba >> 16) & 0xffu, rgba >> 24};
+#endif
+}
+
+// The point loop's state across rows.
+struct RowLoopState {
+  std::uint64_t last_key = kNoKey;  // previous finite point's key and record
+  std::uint32_t last_voxel = 0;
+  std::uint32_t records = 0;  // records created so far
+  std::uint64_t* record_key;
+  voxel_detail::VoxelSum* record_sum;
+  voxel_detail::ColourSum* record_colour;
+  const voxel_detail::VoxelSum* zero_sum;  // read instead of a new record's (unwritten) sums
+  const voxel_detail::ColourSum* zero_colour;
+};
+
+// Selects b where mask is all ones, else a (mask 0): branch-free (GCC turns ?: on these into
+// branches, which mispredict at every run change and every new voxel).
+template <typename T>
+inline T* select_ptr(std::uintptr_t mask, T* a, T* b) {
+  const auto ia = reinterpret_cast<std::uintptr_t>(a);
+  const auto ib = reinterpret_cast<std::uintptr_t>(b);
+  return reinterpret_cast<T*>(ia ^ ((ia ^ ib) & mask));
+}
+
+// One row's finite points (visited through the key pass's finite bits: the ~98 k NaN points
+// of the table scene cost nothing here), without a branch per point: a point's record is
+// that of the previous point, else that of the point above (same column, previous row),
+// else a new one. The new record's key is written at every point, past the last record, and
+// kept by counting it. There is no lookup of older voxels: a voxel met again (neither
+// previous nor above) gets another record (40,382 records for 32,921 voxels on the table
+// scene), merged after the sort, exactly, since the sums are integers. The branch that a
+// lookup needs mispredicted at most new voxels (a lookup table cost more than the merge).
+template <bool kColor>
+__attribute__((always_inline)) inline void accumulate_row(RowLoopState& s,
+                                                          voxel_detail::RowBlock* row,
+                                                          const voxel_detail::RowBlock* prev,
+                                                          std::size_t m,
+                                                          const std::uint32_t* rgba) {
+  std::uint64_t* const record_key = s.record_key;
+  voxel_detail::VoxelSum* const sums = s.record_sum;
+  voxel_detail::ColourSum* const colours = s.record_colour;
+  std::uint64_t last_key = s.last_key;
+  std::uint32_t last_voxel = s.last_voxel;
+  std::uint32_t records = s.records;
+  const voxel_detail::VoxelSum* const zero_sum = s.zero_sum;
+  const voxel_detail::ColourSum* const zero_colour = s.zero_colour;
+  const std::size_t words = (m + 63) / 64;
+  for (std::size_t w = 0; w < words; ++w) {
+    std::uint64_t bits = row->finite_bits[w];
+    while (bits != 0) {
+      const std::size_t t = w * 64 + static_cast<std::size_t>(std::countr_zero(bits));
+      bits &= bits - 1;
+      const std::uint64_t key = row->key[t];
+      const std::uint32_t same = 0u - static_cast<std::uint32_t>(key == last_key);
+      const std::uint32_t above = 0u - static_cast<std::uint32_t>(key == prev->key[t]);
+      const std::uint32_t old = above | same;
+      std::uint32_t voxel = records ^ ((records ^ prev->voxel[t]) & above);
+      voxel ^= (voxel ^ last_voxel) & same;
+      record_key[records] = key;
+      records += ~old & 1u;
+      row->voxel[t] = voxel;
+      last_key = key;
+      last_voxel = voxel;
+      // A new record's sums start from zero (read from zero_sum: no zero-fill of the
+      // record, so no store that the add's load would wait for).
+      const std::uintptr_t old_mask =
+          static_cast<std::uintptr_t>(-static_cast<std::intptr_t>(old & 1u));
+      const Sum4 offset = *reinterpret_cast<const Sum4*>(row->offset[t]);
+      const Sum4* const sum_from = reinterpret_cast<const Sum4*>(
+          select_ptr(old_mask, zero_sum, static_cast<const voxel_detail::VoxelSum*>(&sums[voxel])));
+      *reinterpret_cast<Sum4*>(&sums[voxel]) = *sum_from + offset;
+      if constexpr (kColor) {
+        const Channels4* const colour_from = reinterpret_cast<const Channels4*>(select_ptr(
+            old_mask, zero_colour, static_cast<const voxel_detail::ColourSum*>(&colours[voxel])));
+        *reinterpret_cast<Channels4*>(&colours[voxel]) = *colour_from + channels_of(rgba[t]);
+      }
+    }
+  }
+  s.last_key = last_key;
+  s.last_voxel = last_voxel;
+  s.records = records;
+}
+
+template <bool kColor>
+void accumulate_row_baseline(RowLoopState& s, voxel_detail::RowBlock* row,
+                             const voxel_detail::RowBlock* prev, std::size_t m,
+                             const std::uint32_t* rgba) {
+  accumulate_row<kColor>(s, row, prev, m, rgba);
+}
+
+#ifdef ALIGHT_VOXEL_AVX2
+template <bool kColor>
+__attribute__((target("avx2"))) void accumulate_row_avx2(RowLoopState& s,
+                                                         voxel_detail::RowBlock* row,
+                                                         const voxel_detail::RowBlock* prev,
+                                                         std::size_t m, const std::uint32_t* rgba) {
+  accumulate_row<kColor>(s, row, prev, m, rgba);
+}
+#endif
+
+std::atomic<bool> g_avx2_allowed{true};
+
 }  // namespace
+
+namespace voxel_detail {
+void allow_avx2(bool allowed) {
+  g_avx2_allowed.store(allowed, std::memory_order_relaxed);
+}
+}  // namespace voxel_detail
 
 void radix_sort_pairs(std::uint64_t* keys, std::uint32_t* values, std::uint64_t* keys_tmp,
                       std::uint32_t* values_tmp, std::size_t n, int key_bits,
@@ -207,13 +352,14 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
   histogram_.resize(std::size_t{5} << 13);  // 64-bit keys: up to 5 digits of 13 bits
   // Hash path: at most one record per finite point (address space only: the pages touched
   // are those of the records a run creates).
-  voxel_key_.reserve(max_points);
-  voxel_sum_.reserve(max_points);
-  voxel_color_.reserve(max_points);
+  if (record_capacity_ < max_points) {  // uninitialised: only the pages a run writes are touched
+    record_capacity_ = max_points;
+    record_key_ = std::make_unique_for_overwrite<std::uint64_t[]>(max_points);
+    record_sum_ = std::make_unique_for_overwrite<VoxelSum[]>(max_points);
+    record_colour_ = std::make_unique_for_overwrite<ColourSum[]>(max_points);
+  }
   static_assert(kMaxRow == kMaxRowPoints);
   row_blocks_.resize(2);
-  cache_key_.reserve(std::size_t{1} << kCacheBits);
-  cache_voxel_.reserve(std::size_t{1} << kCacheBits);
   configured_ = true;
   return Status::ok();
 }
@@ -230,19 +376,16 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   const double inv_d[3] = {kFixedScale / config_.leaf_size_m[0],  // 2^29 / leaf
                            kFixedScale / config_.leaf_size_m[1],
                            kFixedScale / config_.leaf_size_m[2]};
-  voxel_key_.clear();
-  voxel_sum_.clear();
-  voxel_color_.clear();
-  cache_key_.assign(std::size_t{1} << kCacheBits, kNoKey);
-  cache_voxel_.resize(std::size_t{1} << kCacheBits);
   const bool color = in.has_color;
 #ifdef ALIGHT_VOXEL_AVX2
-  static const bool has_avx2 = __builtin_cpu_supports("avx2");
+  static const bool cpu_has_avx2 = __builtin_cpu_supports("avx2");
+  const bool has_avx2 = cpu_has_avx2 && g_avx2_allowed.load(std::memory_order_relaxed);
 #endif
   // Points are processed in rows: an organised cloud's own rows (up to kMaxRow points), else
   // runs of kMaxRow points. Each row's keys and voxels are kept for the next one; any kept
   // (key, voxel) pair is a true mapping, so for an unorganised cloud "above" is merely a
-  // useless but harmless guess.
+  // useless but harmless guess. Columns whose points are skipped by the key pass (eight
+  // non-finite points) keep an older row's pair: also a true mapping of this run.
   const std::size_t width =
       in.is_organised() && std::size_t{in.width} * in.height == n_in && in.width <= kMaxRow
           ? in.width
@@ -252,23 +395,27 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   RowBlock* cur = &row_blocks_[0];
   RowBlock* above = &row_blocks_[1];
   std::fill(above->key, above->key + width, kNoKey);
+  std::fill(cur->key, cur->key + width, kNoKey);
   const float* xs = in.x.data();
   const float* ys = in.y.data();
   const float* zs = in.z.data();
   const std::uint32_t* rgba = in.rgba.data();
 
-  // Keys and fixed-point offsets of points [begin, begin + m), branch-free (vectorised):
-  // non-finite points get kNoKey; false when a finite point's voxel coordinate is out of the
-  // packed range (the cloud then goes to the sort path).
+  // Keys and fixed-point offsets of points [begin, begin + m), branch-free (vectorised) but
+  // for runs of non-finite points, and their finite bits: non-finite points in a computed
+  // group get kNoKey; false when a finite point's voxel coordinate is out of the packed range
+  // (the cloud then goes to the sort path).
   auto compute_keys = [&](std::size_t begin, std::size_t m) {
     std::uint64_t* const cur_key = cur->key;
-    std::int32_t* const offsets[3] = {cur->offset[0], cur->offset[1], cur->offset[2]};
+    std::int64_t(*const offsets)[4] = cur->offset;
+    std::uint64_t* const finite_bits = cur->finite_bits;
+    std::fill(finite_bits, finite_bits + (m + 63) / 64, std::uint64_t{0});
     const float* const coords[3] = {xs + begin, ys + begin, zs + begin};
     int out_of_range = 0;
     std::size_t t = 0;
 #ifdef ALIGHT_VOXEL_AVX2
     if (has_avx2) {
-      out_of_range = voxel_keys_avx2(coords, m, inv, inv_d, cur_key, offsets);
+      out_of_range = voxel_keys_avx2(coords, m, inv, inv_d, cur_key, offsets, finite_bits);
       t = m & ~std::size_t{7};
     }
 #endif
@@ -276,15 +423,19 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
     const __m128 zero = _mm_setzero_ps();
     const __m128i bias = _mm_set1_epi32(kPackedBias);
     const __m128d magic = _mm_set1_pd(kRoundMagic);
+    const __m128i ones = _mm_set1_epi32(1);
     for (; t + 4 <= m; t += 4) {
       __m128 p[3], finite = _mm_castsi128_ps(_mm_set1_epi32(-1));
       for (int a = 0; a < 3; ++a) {
         p[a] = _mm_loadu_ps(coords[a] + t);
         finite = _mm_and_ps(finite, _mm_cmpeq_ps(_mm_sub_ps(p[a], p[a]), zero));
       }
+      const int finite_mask = _mm_movemask_ps(finite);
+      if (finite_mask == 0) continue;
+      finite_bits[t >> 6] |= static_cast<std::uint64_t>(finite_mask) << (t & 63);
       // Range check on the biased integer coordinates: in [0, 2^21) exactly when the voxel
       // coordinate is in [-2^20, 2^20) (beyond int32, cvttps gives 0x80000000, also caught).
-      __m128i coord[3], above_range = _mm_setzero_si128();
+      __m128i coord[3], offset[3], above_range = _mm_setzero_si128();
       for (int a = 0; a < 3; ++a) {
         const __m128 f = _mm_mul_ps(p[a], _mm_set1_ps(inv[a]));
         const __m128i truncated = _mm_cvttps_epi32(f);
@@ -301,8 +452,19 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
             _mm_add_pd(_mm_mul_pd(_mm_cvtps_pd(_mm_movehl_ps(p[a], p[a])), inv_a), magic);
         const __m128i rounded = _mm_unpacklo_epi64(_mm_shuffle_epi32(_mm_castpd_si128(lo), 0x08),
                                                    _mm_shuffle_epi32(_mm_castpd_si128(hi), 0x08));
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(offsets[a] + t),
-                         _mm_sub_epi32(rounded, _mm_slli_epi32(floored, kFixedBits)));
+        offset[a] = _mm_sub_epi32(rounded, _mm_slli_epi32(floored, kFixedBits));
+      }
+      const __m128i xy_lo = _mm_unpacklo_epi32(offset[0], offset[1]);  // points 0 1
+      const __m128i xy_hi = _mm_unpackhi_epi32(offset[0], offset[1]);  // points 2 3
+      const __m128i z1_lo = _mm_unpacklo_epi32(offset[2], ones);
+      const __m128i z1_hi = _mm_unpackhi_epi32(offset[2], ones);
+      __m128i* const out = reinterpret_cast<__m128i*>(offsets + t);
+      const __m128i point[4] = {_mm_unpacklo_epi64(xy_lo, z1_lo), _mm_unpackhi_epi64(xy_lo, z1_lo),
+                                _mm_unpacklo_epi64(xy_hi, z1_hi), _mm_unpackhi_epi64(xy_hi, z1_hi)};
+      for (int q = 0; q < 4; ++q) {  // widened to int64 (sign-extended)
+        const __m128i sign = _mm_srai_epi32(point[q], 31);
+        _mm_store_si128(out + 2 * q, _mm_unpacklo_epi32(point[q], sign));
+        _mm_store_si128(out + 2 * q + 1, _mm_unpackhi_epi32(point[q], sign));
       }
       above_range =
           _mm_and_si128(_mm_srli_epi32(above_range, kPackedBits), _mm_castps_si128(finite));
@@ -336,157 +498,145 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
         const bool bounded = f >= -kLimit && f < kLimit;
         in_range = in_range && bounded;
         const std::int64_t c = bounded ? floor_to_int64(f) : 0;
-        offsets[a][t] = bounded ? static_cast<std::int32_t>(fixed_offset(v, inv_d[a], c)) : 0;
+        // (Wrapped to int32 as the vector paths do; the true offset fits.)
+        offsets[t][a] = bounded ? static_cast<std::int32_t>(fixed_offset(v, inv_d[a], c)) : 0;
         key |= static_cast<std::uint64_t>(c + kPackedBias) << (a * kPackedBits);
       }
+      offsets[t][3] = 1;
       out_of_range |= (finite && !in_range) ? 1 : 0;
       cur_key[t] = finite ? key : kNoKey;
+      finite_bits[t >> 6] |= static_cast<std::uint64_t>(finite ? 1 : 0) << (t & 63);
     }
     return out_of_range == 0;
   };
 
-  std::uint64_t last_key = kNoKey;
-  std::uint32_t last_voxel = 0;
-  auto accumulate = [&](auto with_color, std::size_t begin, std::size_t m) {
-    std::uint64_t* const cache_key = cache_key_.data();
-    std::uint32_t* const cache_voxel = cache_voxel_.data();
-    VoxelSum* const sums = voxel_sum_.data();  // reserved storage: push_back never moves it
-    std::array<std::uint32_t, 4>* const colours = voxel_color_.data();
-    RowBlock* const row = cur;
-    const RowBlock* const prev = above;
-    for (std::size_t t = 0; t < m; ++t) {
-      const std::uint64_t key = row->key[t];
-      if (key == kNoKey) continue;  // not finite (they come in runs: predictable)
-      // Previous point or point above, selected with a mask (a branch there mispredicts at
-      // every run change); one branch for "neither" (written with && or &, the compiler
-      // splits it in two, the first of which mispredicts just as often).
-      const std::uint32_t same_mask = 0u - static_cast<std::uint32_t>(key == last_key);
-      std::uint32_t voxel = prev->voxel[t] ^ ((prev->voxel[t] ^ last_voxel) & same_mask);
-      if (__builtin_expect(std::min(key ^ last_key, key ^ prev->key[t]) != 0, 0)) {
-        const std::size_t h = cache_slot(key);
-        if (cache_key[h] == key) {
-          voxel = cache_voxel[h];
-        } else {  // within the capacity reserved in configure (one record per point at most)
-          voxel = static_cast<std::uint32_t>(voxel_key_.size());
-          voxel_key_.push_back(key);
-          voxel_sum_.push_back({0, 0, 0, 0});
-          if (color) voxel_color_.push_back({0, 0, 0, 0});
-          cache_key[h] = key;
-          cache_voxel[h] = voxel;
-        }
-      }
-      row->voxel[t] = voxel;
-      last_key = key;
-      last_voxel = voxel;
-      // Integer sums: exact, so the store-to-load chains of a run of points in one voxel are
-      // short (1-cycle adds) and no order has to be kept.
-      VoxelSum& acc = sums[voxel];
-      acc.x += row->offset[0][t];
-      acc.y += row->offset[1][t];
-      acc.z += row->offset[2][t];
-      acc.count += 1;
-      if constexpr (decltype(with_color)::value) {
-        std::uint32_t* const cs = colours[voxel].data();
-        const std::size_t i = begin + t;
-#ifdef __SSE2__
-        const __m128i zero_i = _mm_setzero_si128();
-        const __m128i c = _mm_unpacklo_epi16(
-            _mm_unpacklo_epi8(_mm_cvtsi32_si128(static_cast<int>(rgba[i])), zero_i), zero_i);
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(cs),
-                         _mm_add_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(cs)), c));
-#else
-        const std::uint32_t c = rgba[i];
-        cs[0] += c & 0xffu;
-        cs[1] += (c >> 8) & 0xffu;
-        cs[2] += (c >> 16) & 0xffu;
-        cs[3] += c >> 24;
-#endif
-      }
-    }
-  };
+  static constexpr VoxelSum kZeroSum{0, 0, 0, 0};
+  static constexpr ColourSum kZeroColour{{0, 0, 0, 0}};
+  RowLoopState state{.record_key = record_key_.get(),
+                     .record_sum = record_sum_.get(),
+                     .record_colour = record_colour_.get(),
+                     .zero_sum = &kZeroSum,
+                     .zero_colour = &kZeroColour};
   for (std::size_t begin = 0; begin < n_in; begin += width) {
     const std::size_t m = std::min(width, n_in - begin);
     if (!compute_keys(begin, m)) return false;
-    if (color)
-      accumulate(std::true_type{}, begin, m);
-    else
-      accumulate(std::false_type{}, begin, m);
+    const std::uint32_t* const row_rgba = color ? rgba + begin : nullptr;
+#ifdef ALIGHT_VOXEL_AVX2
+    if (has_avx2) {
+      if (color)
+        accumulate_row_avx2<true>(state, cur, above, m, row_rgba);
+      else
+        accumulate_row_avx2<false>(state, cur, above, m, row_rgba);
+    } else
+#endif
+    {
+      if (color)
+        accumulate_row_baseline<true>(state, cur, above, m, row_rgba);
+      else
+        accumulate_row_baseline<false>(state, cur, above, m, row_rgba);
+    }
     std::swap(cur, above);
   }
-  const std::size_t records = voxel_key_.size();
+  const std::size_t records = state.records;
   if (records == 0) return true;
 
   // PCL's order is (z, y, x) lexicographic, which the packed key already is; re-key relative
   // to the occupied voxels' box to sort fewer digits.
+  const std::uint64_t* const record_key = record_key_.get();
   std::uint64_t lo[3] = {kPackedMask, kPackedMask, kPackedMask}, hi[3] = {0, 0, 0};
   for (std::size_t v = 0; v < records; ++v) {
-    const std::uint64_t k = voxel_key_[v];
+    const std::uint64_t k = record_key[v];
     for (int a = 0; a < 3; ++a) {
       const std::uint64_t c = (k >> (a * kPackedBits)) & kPackedMask;
       lo[a] = std::min(lo[a], c);
       hi[a] = std::max(hi[a], c);
     }
   }
-  const std::uint64_t nx = hi[0] - lo[0] + 1, nxy = nx * (hi[1] - lo[1] + 1);
-  const std::uint64_t max_key = nxy * (hi[2] - lo[2] + 1) - 1;  // < 2^63
-  const int key_bits = max_key == 0 ? 1 : 64 - std::countl_zero(max_key);
+  // Bit fields (z, y, x) relative to that box: sorted in PCL's order, decoded by shifts.
+  const int bits_x = std::bit_width(hi[0] - lo[0]), bits_y = std::bit_width(hi[1] - lo[1]);
+  const int bits_z = std::bit_width(hi[2] - lo[2]);
+  const int shift_y = bits_x, shift_z = bits_x + bits_y;
+  const int key_bits = std::max(1, bits_x + bits_y + bits_z);
   keys_.resize(records);
   index_.resize(records);
   keys_tmp_.resize(records);
   index_tmp_.resize(records);
   for (std::size_t v = 0; v < records; ++v) {
-    const std::uint64_t k = voxel_key_[v];
-    keys_[v] = ((k & kPackedMask) - lo[0]) + (((k >> kPackedBits) & kPackedMask) - lo[1]) * nx +
-               ((k >> (2 * kPackedBits)) - lo[2]) * nxy;
+    const std::uint64_t k = record_key[v];
+    keys_[v] = ((k & kPackedMask) - lo[0]) |
+               ((((k >> kPackedBits) & kPackedMask) - lo[1]) << shift_y) |
+               (((k >> (2 * kPackedBits)) - lo[2]) << shift_z);
     index_[v] = static_cast<std::uint32_t>(v);
   }
   radix_sort_pairs(keys_.data(), index_.data(), keys_tmp_.data(), index_tmp_.data(), records,
                    key_bits, histogram_);
 
-  // Merge the records of each voxel (adjacent after the sort) and write the kept voxels.
-  const std::uint32_t min_pts =
-      static_cast<std::uint32_t>(std::max(1, config_.min_points_per_voxel));
+  // Merge the records of each voxel (adjacent after the sort) and write the voxels in one
+  // branch-free pass: a running sum over the sorted records, restarted at each new key, whose
+  // centroid is stored at every record to its voxel's output slot (the last store, made with
+  // the voxel's total, stays). Point counts go to index_tmp_ (free after the sort).
+  const VoxelSum* const rec_sum = record_sum_.get();
+  const ColourSum* const rec_colour = record_colour_.get();
+  out.resize(records);  // an upper bound; within capacity once warm
+  float* const out_x = out.x.data();
+  float* const out_y = out.y.data();
+  float* const out_z = out.z.data();
+  std::uint32_t* const out_rgba = out.rgba.data();
+  std::uint32_t* const counts = index_tmp_.data();
   const double leaf[3] = {config_.leaf_size_m[0], config_.leaf_size_m[1], config_.leaf_size_m[2]};
-  // Appended (out is empty): no allocation once at capacity, and no zero-fill first.
-  std::size_t kept = 0, voxels = 0;
+  const std::int64_t base[3] = {static_cast<std::int64_t>(lo[0]) - kPackedBias,
+                                static_cast<std::int64_t>(lo[1]) - kPackedBias,
+                                static_cast<std::int64_t>(lo[2]) - kPackedBias};
+  const std::uint64_t mask_x = (std::uint64_t{1} << bits_x) - 1;
+  const std::uint64_t mask_y = (std::uint64_t{1} << bits_y) - 1;
   constexpr std::size_t kAhead = 16;  // records gathered in sorted order: prefetched
-  for (std::size_t r = 0; r < records;) {
+  std::size_t u = ~std::size_t{0};
+  std::uint64_t previous = kNoKey;  // the relative keys are < 2^63
+  Sum4 run{};
+  Channels4 run_colour{};
+  for (std::size_t r = 0; r < records; ++r) {
     if (r + kAhead < records) {
-      __builtin_prefetch(&voxel_sum_[index_[r + kAhead]]);
-      __builtin_prefetch(&voxel_key_[index_[r + kAhead]]);
-      if (color) __builtin_prefetch(&voxel_color_[index_[r + kAhead]]);
+      __builtin_prefetch(&rec_sum[index_[r + kAhead]]);
+      if (color) __builtin_prefetch(&rec_colour[index_[r + kAhead]]);
     }
     const std::uint64_t key = keys_[r];
-    VoxelSum sum = voxel_sum_[index_[r]];
-    std::array<std::uint32_t, 4> colour_sum{};
-    if (color) colour_sum = voxel_color_[index_[r]];
-    std::size_t e = r + 1;
-    for (; e < records && keys_[e] == key; ++e) {  // rare: a voxel met again after eviction
-      const VoxelSum& more = voxel_sum_[index_[e]];
-      sum.x += more.x;
-      sum.y += more.y;
-      sum.z += more.z;
-      sum.count += more.count;
-      if (color)
-        for (int ch = 0; ch < 4; ++ch) colour_sum[ch] += voxel_color_[index_[e]][ch];
+    const std::uint32_t v = index_[r];
+    const std::int64_t keep = -static_cast<std::int64_t>(key == previous);
+    u += static_cast<std::size_t>(keep + 1);
+    previous = key;
+    run = (run & keep) + *reinterpret_cast<const Sum4*>(&rec_sum[v]);
+    const double inv_count = 1.0 / static_cast<double>(run[3]);
+    out_x[u] = fixed_centroid(base[0] + static_cast<std::int64_t>(key & mask_x), run[0], inv_count,
+                              leaf[0]);
+    out_y[u] = fixed_centroid(base[1] + static_cast<std::int64_t>((key >> shift_y) & mask_y),
+                              run[1], inv_count, leaf[1]);
+    out_z[u] = fixed_centroid(base[2] + static_cast<std::int64_t>(key >> shift_z), run[2],
+                              inv_count, leaf[2]);
+    counts[u] = static_cast<std::uint32_t>(run[3]);
+    if (color) {
+      run_colour = (run_colour & static_cast<std::uint32_t>(keep)) +
+                   *reinterpret_cast<const Channels4*>(&rec_colour[v]);
+      std::uint32_t channels[4];
+      std::memcpy(channels, &run_colour, sizeof channels);
+      out_rgba[u] = mean_colour(channels, inv_count);
     }
-    ++voxels;
-    if (sum.count >= min_pts) {
-      const std::uint64_t packed = voxel_key_[index_[r]];
-      const std::int64_t c[3] = {
-          static_cast<std::int64_t>(packed & kPackedMask) - kPackedBias,
-          static_cast<std::int64_t>((packed >> kPackedBits) & kPackedMask) - kPackedBias,
-          static_cast<std::int64_t>(packed >> (2 * kPackedBits)) - kPackedBias};
-      const double inv_count = 1.0 / static_cast<double>(sum.count);
-      out.x.push_back(fixed_centroid(c[0], sum.x, inv_count, leaf[0]));
-      out.y.push_back(fixed_centroid(c[1], sum.y, inv_count, leaf[1]));
-      out.z.push_back(fixed_centroid(c[2], sum.z, inv_count, leaf[2]));
-      if (color) out.rgba.push_back(mean_colour(colour_sum.data(), inv_count));
+  }
+  const std::size_t voxels = u + 1;
+  std::size_t kept = voxels;
+  const std::uint32_t min_pts =
+      static_cast<std::uint32_t>(std::max(1, config_.min_points_per_voxel));
+  if (min_pts > 1) {  // drop the voxels with fewer points, keeping the order
+    kept = 0;
+    for (std::size_t o = 0; o < voxels; ++o) {
+      if (counts[o] < min_pts) continue;
+      out_x[kept] = out_x[o];
+      out_y[kept] = out_y[o];
+      out_z[kept] = out_z[o];
+      if (color) out_rgba[kept] = out_rgba[o];
       ++kept;
     }
-    r = e;
   }
-  out.resize(kept);  // the sizes already are: sets the unorganised layout
+  out.resize(kept);
   occupied_voxels_ = voxels;
   return true;
 }
@@ -502,7 +652,7 @@ Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
     return Status(StatusCode::kOutOfRange, "voxel: more than 2^32-1 input points");
   // The hash path reserves one record per point (only within the configured capacity) and
   // sums colour channels in uint32 (exact below 2^24 points: 255 · 2^24 < 2^32).
-  if (!in.has_label && n_in <= voxel_key_.capacity() && n_in < (std::size_t{1} << 24) &&
+  if (!in.has_label && n_in <= record_capacity_ && n_in < (std::size_t{1} << 24) &&
       run_hashed(in, out))
     return Status::ok();
   occupied_voxels_ = 0;

@@ -261,5 +261,80 @@ TEST(VoxelGrid, VoxelsMetAgainAfterEvictionAreMerged) {
   }
 }
 
+// The key pass skips groups of non-finite points and the point loop visits finite points by
+// their bits; rows are not multiples of the vector widths. On clouds with long NaN runs,
+// NaN at row ends, whole NaN rows and isolated NaN, the hash path (AVX2 where the CPU has it,
+// and forced SSE2) must equal the sort path (labels) bit for bit, and one object reused over
+// different clouds must give what a fresh one gives (row blocks keep older rows' data).
+TEST(VoxelGrid, NanRunsAndRowEndsGiveTheSortPathsOutputOnBothVectorPaths) {
+  constexpr std::uint32_t kWidth = 203, kHeight = 40;
+  auto sphere = testing::noisy_sphere({0.1, 0.05, 1.3}, 0.35, kWidth * kHeight, 0.01, 21);
+  PointCloud in = sphere;
+  in.width = kWidth;
+  in.height = kHeight;
+  for (std::uint32_t r = 0; r < kHeight; ++r)
+    for (std::uint32_t c = 0; c < kWidth; ++c) {
+      const std::size_t i = std::size_t{r} * kWidth + c;
+      const bool long_run = r % 5 == 1 && c >= 9 && c < 9 + 17 * (r % 7 + 1);  // 17 to 119
+      const bool row_end = r % 3 == 0 && c + 1 + r % 11 >= kWidth;             // 1 to 11 at the end
+      const bool row_start = r % 4 == 2 && c < r % 9;
+      const bool whole_row = r == 7 || r == 8 || r == kHeight - 1;
+      const bool isolated = (i * 2654435761u) % 97 == 0;
+      if (long_run || row_end || whole_row) in.x[i] = NAN;
+      if (row_start) in.y[i] = INFINITY;
+      if (isolated) in.z[i] = NAN;
+    }
+  in.has_color = true;
+  in.rgba.resize(in.size());
+  for (std::size_t i = 0; i < in.size(); ++i) in.rgba[i] = 0x01030507u * (i % 53);
+  PointCloud labelled = in;
+  labelled.has_label = true;
+  labelled.label.assign(in.size(), 2);
+  PointCloud other = testing::noisy_sphere({-0.3, 0.2, 0.9}, 0.2, kWidth * kHeight, 0.01, 4);
+  other.width = kWidth;
+  other.height = kHeight;
+  for (float leaf : {0.004f, 0.02f, 0.1f}) {
+    PointCloud reference;
+    VoxelGrid sorter;
+    ASSERT_TRUE(sorter.configure({.leaf_size_m = {leaf, leaf, leaf}}, in.size()).is_ok());
+    ASSERT_TRUE(sorter.run(labelled, reference).is_ok());
+    ASSERT_GT(reference.size(), 10u) << leaf;
+    for (bool avx2 : {true, false}) {
+      voxel_detail::allow_avx2(avx2);
+      VoxelGrid vg;
+      ASSERT_TRUE(vg.configure({.leaf_size_m = {leaf, leaf, leaf}}, in.size()).is_ok());
+      PointCloud warmup, hashed;
+      ASSERT_TRUE(vg.run(other, warmup).is_ok());  // leaves its rows in the object
+      ASSERT_TRUE(vg.run(in, hashed).is_ok());
+      EXPECT_EQ(vg.occupied_voxels(), sorter.occupied_voxels()) << leaf << " " << avx2;
+      ASSERT_EQ(hashed.size(), reference.size()) << leaf << " " << avx2;
+      EXPECT_EQ(hashed.x, reference.x) << leaf << " " << avx2;
+      EXPECT_EQ(hashed.y, reference.y) << leaf << " " << avx2;
+      EXPECT_EQ(hashed.z, reference.z) << leaf << " " << avx2;
+      EXPECT_EQ(hashed.rgba, reference.rgba) << leaf << " " << avx2;
+      // Positions only, and min_points_per_voxel > 1 (the compaction after the merge).
+      PointCloud plain = in, plain_labelled = labelled;
+      plain.has_color = plain_labelled.has_color = false;
+      plain.rgba.clear();
+      plain_labelled.rgba.clear();
+      VoxelGrid vg3, sorter3;
+      ASSERT_TRUE(
+          vg3.configure({.leaf_size_m = {leaf, leaf, leaf}, .min_points_per_voxel = 3}, in.size())
+              .is_ok());
+      ASSERT_TRUE(
+          sorter3
+              .configure({.leaf_size_m = {leaf, leaf, leaf}, .min_points_per_voxel = 3}, in.size())
+              .is_ok());
+      PointCloud a, b;
+      ASSERT_TRUE(vg3.run(plain, a).is_ok());
+      ASSERT_TRUE(sorter3.run(plain_labelled, b).is_ok());
+      EXPECT_EQ(a.x, b.x) << leaf << " " << avx2;
+      EXPECT_EQ(a.y, b.y) << leaf << " " << avx2;
+      EXPECT_EQ(a.z, b.z) << leaf << " " << avx2;
+    }
+    voxel_detail::allow_avx2(true);
+  }
+}
+
 }  // namespace
 }  // namespace alight::kernels

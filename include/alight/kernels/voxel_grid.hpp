@@ -46,12 +46,33 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "alight/kernels/point_cloud.hpp"
 #include "alight/status.hpp"
 
 namespace alight::kernels {
+
+namespace voxel_detail {       // the hash path's working data (used by its row loop)
+struct alignas(32) VoxelSum {  // fixed-point offset sums (2^-29 voxel) and point count of a record
+  std::int64_t x, y, z;
+  std::uint64_t count;
+};
+struct alignas(16) ColourSum {  // per-channel colour sums of a record
+  std::uint32_t channel[4];
+};
+constexpr std::size_t kMaxRowPoints = 2048;  // points per row block
+struct RowBlock {  // one row: per column its key, record and fixed-point offsets (x, y, z, 1)
+  std::uint64_t key[kMaxRowPoints];
+  std::uint32_t voxel[kMaxRowPoints];
+  alignas(32) std::int64_t offset[kMaxRowPoints][4];  // the 1 counts the point
+  std::uint64_t finite_bits[kMaxRowPoints / 64];      // bit t: point t is finite
+};
+// Tests only: false makes the hash path take its SSE2 code even where the CPU has AVX2 (both
+// must give the same output bit for bit). Process-wide; default true.
+void allow_avx2(bool allowed);
+}  // namespace voxel_detail
 
 struct VoxelGridConfig {
   Eigen::Vector3f leaf_size_m{0.1f, 0.1f, 0.1f};  // voxel edge per axis, metres, > 0
@@ -73,24 +94,20 @@ class VoxelGrid {
   bool run_hashed(const PointCloud& in, PointCloud& out);
   Status run_sorted(const PointCloud& in, PointCloud& out);
 
-  struct VoxelSum {  // fixed-point offset sums (2^-29 voxel) and point count of one record
-    std::int64_t x, y, z;
-    std::uint64_t count;
-  };
+  using VoxelSum = voxel_detail::VoxelSum;
+  using RowBlock = voxel_detail::RowBlock;
+  static constexpr std::size_t kMaxRowPoints = voxel_detail::kMaxRowPoints;
   VoxelGridConfig config_;
   bool configured_ = false;
-  std::vector<std::uint64_t> voxel_key_;  // packed key per record (creation order)
-  std::vector<VoxelSum> voxel_sum_;
-  std::vector<std::array<std::uint32_t, 4>> voxel_color_;  // channel sums per record (has_color)
-  static constexpr std::size_t kMaxRowPoints = 2048;       // points per row block
-  struct RowBlock {  // one row: per column its key, record and fixed-point offsets (x, y, z)
-    std::uint64_t key[kMaxRowPoints];
-    std::uint32_t voxel[kMaxRowPoints];
-    std::int32_t offset[3][kMaxRowPoints];
-  };
-  std::vector<RowBlock> row_blocks_;        // the current and the previous row
-  std::vector<std::uint64_t> cache_key_;    // direct-mapped cache of recent voxels: key
-  std::vector<std::uint32_t> cache_voxel_;  // and record
+  using ColourSum = voxel_detail::ColourSum;
+  // Hash path records (creation order; one per finite point at most, written past the last
+  // one speculatively, so plain arrays of record_capacity_, uninitialised): packed key, sums,
+  // colour sums (has_color).
+  std::size_t record_capacity_ = 0;
+  std::unique_ptr<std::uint64_t[]> record_key_;
+  std::unique_ptr<VoxelSum[]> record_sum_;
+  std::unique_ptr<ColourSum[]> record_colour_;
+  std::vector<RowBlock> row_blocks_;  // the current and the previous row
   std::size_t occupied_voxels_ = 0;
   std::vector<std::uint64_t> keys_, keys_tmp_;
   std::vector<std::uint32_t> index_, index_tmp_;
