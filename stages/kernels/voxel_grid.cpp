@@ -78,16 +78,17 @@ inline std::uint32_t mean_colour(const Sum* channel_sums, double inv_count) {
 // 8; returns non-zero when a finite point is out of the packed range. Sets the finite points'
 // bits in `finite_bits` (zeroed by the caller); eight non-finite points in a row are skipped
 // (their keys and offsets are left as they were: the point loop never reads them).
-__attribute__((target("avx2"))) int voxel_keys_avx2(const float* const coords[3], std::size_t m,
-                                                    const float inv[3], const double inv_d[3],
-                                                    std::uint64_t* keys, std::int64_t (*offsets)[4],
-                                                    std::uint64_t* finite_bits) {
+__attribute__((target("avx2"))) int voxel_keys_avx2(
+    const float* const coords[3], std::size_t m, const float inv[3], const double inv_d[3],
+    std::uint64_t* keys, std::int64_t (*offsets)[4], std::uint64_t* finite_bits,
+    const std::uint64_t* above_keys, std::uint64_t* left_bits, std::uint64_t* above_bits) {
   int out_of_range = 0;
   const __m256 zero = _mm256_setzero_ps();
   const __m256i bias = _mm256_set1_epi32(kPackedBias);
   const __m256d magic = _mm256_set1_pd(kRoundMagic);
   const __m256i low_dwords = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
   const __m256i ones = _mm256_set1_epi32(1);
+  __m256i last_keys = _mm256_set1_epi64x(-1);  // the previous computed group's keys 4..7
   for (std::size_t t = 0; t + 8 <= m; t += 8) {
     __m256 p[3];
     __m256 finite = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
@@ -151,6 +152,25 @@ __attribute__((target("avx2"))) int voxel_keys_avx2(const float* const coords[3]
     }
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(keys + t), lo_keys);
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(keys + t + 4), hi_keys);
+    // Equal keys left (keys shifted by one lane; the previous group's last key, stale after
+    // a skipped group, is masked by its finite bit later) and above.
+    const __m256i left_lo = _mm256_blend_epi32(_mm256_permute4x64_epi64(lo_keys, 0x93),
+                                               _mm256_permute4x64_epi64(last_keys, 0xff), 0x03);
+    const __m256i left_hi = _mm256_blend_epi32(_mm256_permute4x64_epi64(hi_keys, 0x93),
+                                               _mm256_permute4x64_epi64(lo_keys, 0xff), 0x03);
+    last_keys = hi_keys;
+    const int left = _mm256_movemask_pd(_mm256_castsi256_pd(_mm256_cmpeq_epi64(lo_keys, left_lo))) |
+                     _mm256_movemask_pd(_mm256_castsi256_pd(_mm256_cmpeq_epi64(hi_keys, left_hi)))
+                         << 4;
+    const __m256i* const up = reinterpret_cast<const __m256i*>(above_keys + t);
+    const int above =
+        _mm256_movemask_pd(
+            _mm256_castsi256_pd(_mm256_cmpeq_epi64(lo_keys, _mm256_loadu_si256(up)))) |
+        _mm256_movemask_pd(
+            _mm256_castsi256_pd(_mm256_cmpeq_epi64(hi_keys, _mm256_loadu_si256(up + 1))))
+            << 4;
+    left_bits[t >> 6] |= static_cast<std::uint64_t>(left) << (t & 63);
+    above_bits[t >> 6] |= static_cast<std::uint64_t>(above) << (t & 63);
   }
   return out_of_range;
 }
@@ -178,8 +198,6 @@ inline Channels4 channels_of(std::uint32_t rgba) {
 
 // The point loop's state across rows.
 struct RowLoopState {
-  std::uint64_t last_key = kNoKey;  // previous finite point's key and record
-  std::uint32_t last_voxel = 0;
   std::uint32_t records = 0;  // records created so far
   std::uint64_t* record_key;
   voxel_detail::VoxelSum* record_sum;
@@ -188,23 +206,63 @@ struct RowLoopState {
   const voxel_detail::ColourSum* zero_colour;
 };
 
-// Selects b where mask is all ones, else a (mask 0): branch-free (GCC turns ?: on these into
-// branches, which mispredict at every run change and every new voxel).
+// Branch-free selects on bit `pos` of `word`: bt + cmov / adc / sbb on x86-64 (GCC turns
+// ?: on these into branches, which mispredict at every run change and every new voxel).
+#if defined(__x86_64__) && defined(__GNUC__)
 template <typename T>
-inline T* select_ptr(std::uintptr_t mask, T* a, T* b) {
-  const auto ia = reinterpret_cast<std::uintptr_t>(a);
-  const auto ib = reinterpret_cast<std::uintptr_t>(b);
-  return reinterpret_cast<T*>(ia ^ ((ia ^ ib) & mask));
+inline T pick(std::uint64_t word, std::uint64_t pos, T if_set, T if_clear) {
+  static_assert(sizeof(T) == 8 || sizeof(T) == 4);
+  asm("bt %[pos], %[word]\n\tcmovc %[set], %[out]"
+      : [out] "+r"(if_clear)
+      : [pos] "r"(pos), [word] "r"(word), [set] "r"(if_set)
+      : "cc");
+  return if_clear;
 }
+inline std::uint32_t add_bit(std::uint32_t value, std::uint64_t word, std::uint64_t pos) {
+  asm("bt %[pos], %[word]\n\tadc $0, %[out]"
+      : [out] "+r"(value)
+      : [pos] "r"(pos), [word] "r"(word)
+      : "cc");
+  return value;
+}
+inline std::int64_t bit_mask(std::uint64_t word, std::uint64_t pos) {  // bit set: all ones
+  std::int64_t mask;
+  asm("bt %[pos], %[word]\n\tsbb %[out], %[out]"
+      : [out] "=r"(mask)
+      : [pos] "r"(pos), [word] "r"(word)
+      : "cc");
+  return mask;
+}
+#else
+template <typename T>
+inline T pick(std::uint64_t word, std::uint64_t pos, T if_set, T if_clear) {
+  const auto mask = static_cast<std::uintptr_t>(0) - ((word >> pos) & 1);
+  const auto a = reinterpret_cast<std::uintptr_t>(if_clear),
+             b = reinterpret_cast<std::uintptr_t>(if_set);
+  return reinterpret_cast<T>(a ^ ((a ^ b) & mask));
+}
+inline std::uint32_t add_bit(std::uint32_t value, std::uint64_t word, std::uint64_t pos) {
+  return value + static_cast<std::uint32_t>((word >> pos) & 1);
+}
+inline std::int64_t bit_mask(std::uint64_t word, std::uint64_t pos) {
+  return -static_cast<std::int64_t>((word >> pos) & 1);
+}
+#endif
 
 // One row's finite points (visited through the key pass's finite bits: the ~98 k NaN points
-// of the table scene cost nothing here), without a branch per point: a point's record is
-// that of the previous point, else that of the point above (same column, previous row),
-// else a new one. The new record's key is written at every point, past the last record, and
-// kept by counting it. There is no lookup of older voxels: a voxel met again (neither
-// previous nor above) gets another record (40,382 records for 32,921 voxels on the table
-// scene), merged after the sort, exactly, since the sums are integers. The branch that a
-// lookup needs mispredicted at most new voxels (a lookup table cost more than the merge).
+// of the table scene cost nothing here), without a branch per point and without comparing
+// keys (the key pass did, eight at a time): a point's record is that of the point to its left
+// (same key, both finite), else that of the point above (same column, previous row), else a
+// new one. The new record's key is written at every point, past the last record, and kept by
+// counting it. There is no lookup of older voxels: a voxel met again gets another record
+// (40,382 records for 32,921 voxels on the table scene), merged after the sort, exactly,
+// since the sums are integers (a lookup's branch mispredicted at most new voxels, and cost
+// more than the merge of the extra records).
+// A record's sums are stored (not added) at every point: the running sums of the current run
+// of points in one voxel stay in a register (a read-modify-write per point chained a run's
+// points at store-forwarding latency). A run starts from the sums stored in the record above
+// or from zero (a new record; read from zero_sum, as is any point within a run, so no load
+// waits for a recent store).
 template <bool kColor>
 __attribute__((always_inline)) inline void accumulate_row(RowLoopState& s,
                                                           voxel_detail::RowBlock* row,
@@ -214,45 +272,51 @@ __attribute__((always_inline)) inline void accumulate_row(RowLoopState& s,
   std::uint64_t* const record_key = s.record_key;
   voxel_detail::VoxelSum* const sums = s.record_sum;
   voxel_detail::ColourSum* const colours = s.record_colour;
-  std::uint64_t last_key = s.last_key;
-  std::uint32_t last_voxel = s.last_voxel;
   std::uint32_t records = s.records;
   const voxel_detail::VoxelSum* const zero_sum = s.zero_sum;
   const voxel_detail::ColourSum* const zero_colour = s.zero_colour;
+  std::uint32_t last_voxel = 0;
+  Sum4 run_sum{};
+  Channels4 run_colour{};
   const std::size_t words = (m + 63) / 64;
+  std::uint64_t finite_before = 0;  // the previous word's top finite bit, at bit 0
   for (std::size_t w = 0; w < words; ++w) {
-    std::uint64_t bits = row->finite_bits[w];
+    const std::uint64_t finite = row->finite_bits[w];
+    const std::uint64_t left_finite = (finite << 1) | finite_before;
+    finite_before = finite >> 63;
+    const std::uint64_t same = row->same_as_left_bits[w] & finite & left_finite;
+    const std::uint64_t from_above = row->same_as_above_bits[w] & finite & ~same;
+    const std::uint64_t fresh = finite & ~same & ~from_above;
+    const std::uint32_t* const row_voxel_above = prev->voxel + w * 64;
+    const std::uint64_t* const row_key = row->key + w * 64;
+    std::uint32_t* const row_voxel = row->voxel + w * 64;
+    const std::int64_t(*const row_offset)[4] = row->offset + w * 64;
+    const std::uint32_t* const row_rgba = kColor ? rgba + w * 64 : nullptr;
+    std::uint64_t bits = finite;
     while (bits != 0) {
-      const std::size_t t = w * 64 + static_cast<std::size_t>(std::countr_zero(bits));
+      const std::uint64_t pos = static_cast<std::uint64_t>(std::countr_zero(bits));
       bits &= bits - 1;
-      const std::uint64_t key = row->key[t];
-      const std::uint32_t same = 0u - static_cast<std::uint32_t>(key == last_key);
-      const std::uint32_t above = 0u - static_cast<std::uint32_t>(key == prev->key[t]);
-      const std::uint32_t old = above | same;
-      std::uint32_t voxel = records ^ ((records ^ prev->voxel[t]) & above);
-      voxel ^= (voxel ^ last_voxel) & same;
-      record_key[records] = key;
-      records += ~old & 1u;
-      row->voxel[t] = voxel;
-      last_key = key;
+      std::uint32_t voxel = pick(from_above, pos, row_voxel_above[pos], records);
+      voxel = pick(same, pos, last_voxel, voxel);
+      record_key[records] = row_key[pos];
+      records = add_bit(records, fresh, pos);
+      row_voxel[pos] = voxel;
       last_voxel = voxel;
-      // A new record's sums start from zero (read from zero_sum: no zero-fill of the
-      // record, so no store that the add's load would wait for).
-      const std::uintptr_t old_mask =
-          static_cast<std::uintptr_t>(-static_cast<std::intptr_t>(old & 1u));
-      const Sum4 offset = *reinterpret_cast<const Sum4*>(row->offset[t]);
-      const Sum4* const sum_from = reinterpret_cast<const Sum4*>(
-          select_ptr(old_mask, zero_sum, static_cast<const voxel_detail::VoxelSum*>(&sums[voxel])));
-      *reinterpret_cast<Sum4*>(&sums[voxel]) = *sum_from + offset;
+      const std::int64_t keep = bit_mask(same, pos);
+      const Sum4* const sum_from = reinterpret_cast<const Sum4*>(pick(
+          from_above, pos, static_cast<const voxel_detail::VoxelSum*>(&sums[voxel]), zero_sum));
+      run_sum = (run_sum & keep) + *sum_from + *reinterpret_cast<const Sum4*>(row_offset[pos]);
+      *reinterpret_cast<Sum4*>(&sums[voxel]) = run_sum;
       if constexpr (kColor) {
-        const Channels4* const colour_from = reinterpret_cast<const Channels4*>(select_ptr(
-            old_mask, zero_colour, static_cast<const voxel_detail::ColourSum*>(&colours[voxel])));
-        *reinterpret_cast<Channels4*>(&colours[voxel]) = *colour_from + channels_of(rgba[t]);
+        const Channels4* const colour_from = reinterpret_cast<const Channels4*>(
+            pick(from_above, pos, static_cast<const voxel_detail::ColourSum*>(&colours[voxel]),
+                 zero_colour));
+        run_colour = (run_colour & static_cast<std::uint32_t>(keep)) + *colour_from +
+                     channels_of(row_rgba[pos]);
+        *reinterpret_cast<Channels4*>(&colours[voxel]) = run_colour;
       }
     }
   }
-  s.last_key = last_key;
-  s.last_voxel = last_voxel;
   s.records = records;
 }
 
@@ -409,14 +473,22 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
     std::uint64_t* const cur_key = cur->key;
     std::int64_t(*const offsets)[4] = cur->offset;
     std::uint64_t* const finite_bits = cur->finite_bits;
-    std::fill(finite_bits, finite_bits + (m + 63) / 64, std::uint64_t{0});
+    std::uint64_t* const left_bits = cur->same_as_left_bits;
+    std::uint64_t* const above_bits = cur->same_as_above_bits;
+    const std::size_t words = (m + 63) / 64;
+    std::fill(finite_bits, finite_bits + words, std::uint64_t{0});
+    std::fill(left_bits, left_bits + words, std::uint64_t{0});
+    std::fill(above_bits, above_bits + words, std::uint64_t{0});
+    std::size_t compared = 0;  // points [0, compared) have their equality bits
     const float* const coords[3] = {xs + begin, ys + begin, zs + begin};
     int out_of_range = 0;
     std::size_t t = 0;
 #ifdef ALIGHT_VOXEL_AVX2
     if (has_avx2) {
-      out_of_range = voxel_keys_avx2(coords, m, inv, inv_d, cur_key, offsets, finite_bits);
+      out_of_range = voxel_keys_avx2(coords, m, inv, inv_d, cur_key, offsets, finite_bits,
+                                     above->key, left_bits, above_bits);
       t = m & ~std::size_t{7};
+      compared = t;
     }
 #endif
 #ifdef __SSE2__
@@ -506,6 +578,12 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
       out_of_range |= (finite && !in_range) ? 1 : 0;
       cur_key[t] = finite ? key : kNoKey;
       finite_bits[t >> 6] |= static_cast<std::uint64_t>(finite ? 1 : 0) << (t & 63);
+    }
+    // The equality bits the vector pass did not set (scalar: only the baseline path's cost).
+    for (std::size_t i = compared; i < m; ++i) {
+      const std::uint64_t bit = std::uint64_t{1} << (i & 63);
+      if (i > 0 && cur_key[i] == cur_key[i - 1]) left_bits[i >> 6] |= bit;
+      if (cur_key[i] == above->key[i]) above_bits[i >> 6] |= bit;
     }
     return out_of_range == 0;
   };

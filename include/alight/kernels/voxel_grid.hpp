@@ -66,8 +66,10 @@ constexpr std::size_t kMaxRowPoints = 2048;  // points per row block
 struct RowBlock {  // one row: per column its key, record and fixed-point offsets (x, y, z, 1)
   std::uint64_t key[kMaxRowPoints];
   std::uint32_t voxel[kMaxRowPoints];
-  alignas(32) std::int64_t offset[kMaxRowPoints][4];  // the 1 counts the point
-  std::uint64_t finite_bits[kMaxRowPoints / 64];      // bit t: point t is finite
+  alignas(32) std::int64_t offset[kMaxRowPoints][4];     // the 1 counts the point
+  std::uint64_t finite_bits[kMaxRowPoints / 64];         // bit t: point t is finite
+  std::uint64_t same_as_left_bits[kMaxRowPoints / 64];   // bit t: key t == key t-1 (where both
+  std::uint64_t same_as_above_bits[kMaxRowPoints / 64];  // are finite) / == previous row's key t
 };
 // Tests only: false makes the hash path take its SSE2 code even where the CPU has AVX2 (both
 // must give the same output bit for bit). Process-wide; default true.
