@@ -7,9 +7,11 @@
 // cell march (cast_short) finds the hit in a few cells; rays that need more than kShortCells
 // cells go through the hierarchy. Both find the first crossing after the start: the hierarchy
 // only skips cells whose maximum lies below the ray. cast_packet casts a packet of rays: the
-// short march's set-up and its first kLockstepCells cells run four rays at a time with SSE2
-// (march4), each lane doing the scalar code's float operations in the same order (std::min(a,
-// b) is _mm_min_ps(b, a), and so on), so a packet's hits are bit-identical to cast()'s.
+// short march's set-up runs four rays at a time with SSE2 (setup_short4), and the march itself
+// four lanes at a time (march_stream), a lane taking the packet's next ray as soon as its own
+// ends (hit, miss or kShortCells cells), so the lanes stay busy however unequal the rays'
+// lengths. Each lane does the scalar code's float operations in the same order (std::min(a, b)
+// is _mm_min_ps(b, a), and so on), so a packet's hits are bit-identical to cast()'s.
 #include <algorithm>
 #include <cstring>
 
@@ -394,58 +396,135 @@ inline int World::march_short(float ox, float oy, float oz, float gx, float gy, 
   return -1;  // a long march: the hierarchical caster skips the empty blocks
 }
 
-void World::march4(const float o[3], float gx, float gy, const float* dx, const float* dy,
-                   const float* dz, ShortRays* r, int k, Hit* hits) const {
+void World::march_stream(const float o[3], float gx, float gy, const float* dx, const float* dy,
+                         const float* dz, ShortRays* r, const std::int32_t* queue, int queued,
+                         Hit* hits) const {
 #if defined(__SSE2__)
-  // march_short's loop body, lane-wise, for the lanes still marching (mask `active`).
+  // march_short's loop body, lane-wise (each lane does the scalar code's float operations in
+  // the same order), but each lane holds its own ray: a lane whose ray finishes (hit: mode 3,
+  // miss: mode 4, kShortCells cells done: mode 5) takes the next ray of the queue, so the
+  // lanes stay busy however unequal the rays' lengths. Besides march_short's state a lane
+  // keeps its vertex index (j * nx + i), stepped with i and j, to address the cell.
   const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
   const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.f);
   const __m128i izero = _mm_setzero_si128();
-  auto load_i = [&](const std::int32_t* p) {
-    return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p + k));
-  };
-  auto clamp01_4 = [&](__m128 v) {  // v < 0 ? 0 : (v > 1 ? 1 : v), signed zero and NaN alike
+  auto clamp01_4 = [one, zero](__m128 v) {  // v < 0 ? 0 : (v > 1 ? 1 : v), signed zero and NaN
     const __m128 m = _mm_min_ps(one, v);
     return _mm_andnot_ps(_mm_cmplt_ps(m, zero), m);
   };
   const float oz = o[2];
   const __m128 voz = _mm_set1_ps(oz), vgx = _mm_set1_ps(gx), vgy = _mm_set1_ps(gy);
-  const __m128 vdz = _mm_loadu_ps(dz + k);
-  const __m128 gdx = _mm_loadu_ps(r->gdx + k), gdy = _mm_loadu_ps(r->gdy + k);
-  const __m128 t1 = _mm_loadu_ps(r->t1 + k);
-  const __m128 x_delta = _mm_loadu_ps(r->x_delta + k), y_delta = _mm_loadu_ps(r->y_delta + k);
-  const __m128i x_step = load_i(r->x_step), y_step = load_i(r->y_step);
-  __m128i i = load_i(r->i), j = load_i(r->j);
-  __m128 x_next = _mm_loadu_ps(r->x_next + k), y_next = _mm_loadu_ps(r->y_next + k);
-  __m128 sa = _mm_loadu_ps(r->t0 + k), fa = zero;
-  __m128 have_fa = zero;
-  __m128 active = _mm_castsi128_ps(_mm_cmpeq_epi32(load_i(r->mode), _mm_set1_epi32(1)));
-  int hits_bits = 0, miss_bits = 0;
-  int steps = 0;
-  for (; steps < kLockstepCells && _mm_movemask_ps(active) != 0; ++steps) {
-    const __m128 sb = _mm_min_ps(t1, _mm_min_ps(y_next, x_next));
-    alignas(16) std::int32_t ci[4], cj[4];
-    _mm_store_si128(reinterpret_cast<__m128i*>(ci), i);
-    _mm_store_si128(reinterpret_cast<__m128i*>(cj), j);
-    const int lanes = _mm_movemask_ps(active);
-    alignas(16) float cmax[4], h00[4], h10[4], h01[4], h11[4];
-    for (int l = 0; l < 4; ++l) {
-      // Finished lanes may sit outside the map: read a valid cell for them.
-      const std::size_t cell = (lanes >> l) & 1 ? static_cast<std::size_t>(cj[l]) * ncx + ci[l] : 0;
-      const std::size_t vertex =
-          (lanes >> l) & 1 ? static_cast<std::size_t>(cj[l]) * nx_ + ci[l] : 0;
-      cmax[l] = cell_max_[cell];
-      h00[l] = h_[vertex];
-      h10[l] = h_[vertex + 1];
-      h01[l] = h_[vertex + nx_];
-      h11[l] = h_[vertex + nx_ + 1];
+  // The lanes' state, in memory while lanes are refilled.
+  struct Lanes {
+    alignas(16) float dz[4], gdx[4], gdy[4], t1[4], x_delta[4], y_delta[4];
+    alignas(16) float x_next[4], y_next[4], sa[4], fa[4];
+    alignas(16) std::int32_t x_step[4], y_step[4], y_vstep[4];
+    alignas(16) std::int32_t i[4], j[4], vtx[4], have_fa[4], steps[4], active[4];
+  };
+  Lanes L;
+  std::memset(&L, 0, sizeof(L));
+  alignas(16) std::int32_t ray[4] = {0, 0, 0, 0};
+  auto loadf = [](const float* p) { return _mm_load_ps(p); };
+  auto loadi = [](const std::int32_t* p) {
+    return _mm_load_si128(reinterpret_cast<const __m128i*>(p));
+  };
+  auto storei = [](std::int32_t* p, __m128i v) {
+    _mm_store_si128(reinterpret_cast<__m128i*>(p), v);
+  };
+  __m128 vdz = zero, gdx = zero, gdy = zero, t1 = zero, x_delta = zero, y_delta = zero;
+  __m128 x_next = zero, y_next = zero, sa = zero, fa = zero, have_fa = zero, active = zero;
+  __m128i x_step = izero, y_step = izero, y_vstep = izero, i = izero, j = izero, vtx = izero;
+  __m128i steps = izero;
+  const __m128i short_cells = _mm_set1_epi32(kShortCells);
+  const __m128i last_i = _mm_set1_epi32(ncx - 1), last_j = _mm_set1_epi32(ncy - 1);
+  int next = 0;
+  for (;;) {
+    int lanes = _mm_movemask_ps(active);
+    if (lanes != 0xf && next < queued) {
+      // Spill what the loop changes, put the next rays into the idle lanes, reload all.
+      _mm_store_ps(L.x_next, x_next);
+      _mm_store_ps(L.y_next, y_next);
+      _mm_store_ps(L.sa, sa);
+      _mm_store_ps(L.fa, fa);
+      storei(L.i, i);
+      storei(L.j, j);
+      storei(L.vtx, vtx);
+      storei(L.have_fa, _mm_castps_si128(have_fa));
+      storei(L.steps, steps);
+      storei(L.active, _mm_castps_si128(active));
+      for (int l = 0; l < 4 && next < queued; ++l) {
+        if ((lanes >> l) & 1) continue;
+        const int k = queue[next++];
+        L.dz[l] = dz[k];
+        L.gdx[l] = r->gdx[k];
+        L.gdy[l] = r->gdy[k];
+        L.t1[l] = r->t1[k];
+        L.x_delta[l] = r->x_delta[k];
+        L.y_delta[l] = r->y_delta[k];
+        L.x_next[l] = r->x_next[k];
+        L.y_next[l] = r->y_next[k];
+        L.sa[l] = r->t0[k];
+        L.fa[l] = r->fa[k];
+        L.x_step[l] = r->x_step[k];
+        L.y_step[l] = r->y_step[k];
+        L.y_vstep[l] = r->y_step[k] * nx_;
+        L.i[l] = r->i[k];
+        L.j[l] = r->j[k];
+        L.vtx[l] = r->j[k] * nx_ + r->i[k];
+        L.have_fa[l] = r->have_fa[k] != 0 ? -1 : 0;
+        L.steps[l] = r->steps[k];
+        L.active[l] = -1;
+        ray[l] = k;
+      }
+      vdz = loadf(L.dz);
+      gdx = loadf(L.gdx);
+      gdy = loadf(L.gdy);
+      t1 = loadf(L.t1);
+      x_delta = loadf(L.x_delta);
+      y_delta = loadf(L.y_delta);
+      x_next = loadf(L.x_next);
+      y_next = loadf(L.y_next);
+      sa = loadf(L.sa);
+      fa = loadf(L.fa);
+      x_step = loadi(L.x_step);
+      y_step = loadi(L.y_step);
+      y_vstep = loadi(L.y_vstep);
+      i = loadi(L.i);
+      j = loadi(L.j);
+      vtx = loadi(L.vtx);
+      have_fa = _mm_castsi128_ps(loadi(L.have_fa));
+      steps = loadi(L.steps);
+      active = _mm_castsi128_ps(loadi(L.active));
+      lanes = _mm_movemask_ps(active);
     }
-    const __m128 zsa = _mm_add_ps(voz, _mm_mul_ps(sa, vdz));
+    if (lanes == 0) break;
+    const __m128 sb = _mm_min_ps(t1, _mm_min_ps(y_next, x_next));
+    // Idle lanes may sit outside the map: they read vertex 0. The cell is vertex - j.
+    const __m128i live = _mm_castps_si128(active);
+    const __m128i vertex = _mm_and_si128(live, vtx);
+    alignas(16) std::int32_t vi[4], ci[4];
+    storei(vi, vertex);
+    storei(ci, _mm_sub_epi32(vertex, _mm_and_si128(live, j)));
+    const __m128 cmax =
+        _mm_setr_ps(cell_max_[ci[0]], cell_max_[ci[1]], cell_max_[ci[2]], cell_max_[ci[3]]);
     const __m128 zsb = _mm_add_ps(voz, _mm_mul_ps(sb, vdz));
-    const __m128 below = _mm_and_ps(active, _mm_cmple_ps(zsb, _mm_load_ps(cmax)));
+    const __m128 below = _mm_and_ps(active, _mm_cmple_ps(zsb, cmax));
     if (_mm_movemask_ps(below) != 0) {
-      const __m128 a00 = _mm_load_ps(h00), a10 = _mm_load_ps(h10);
-      const __m128 a01 = _mm_load_ps(h01), a11 = _mm_load_ps(h11);
+      const __m128 zsa = _mm_add_ps(voz, _mm_mul_ps(sa, vdz));
+      const float* h = h_.data();
+      const __m128 p0 = _mm_loadh_pi(_mm_loadl_pi(zero, reinterpret_cast<const __m64*>(h + vi[0])),
+                                     reinterpret_cast<const __m64*>(h + vi[1]));
+      const __m128 p1 = _mm_loadh_pi(_mm_loadl_pi(zero, reinterpret_cast<const __m64*>(h + vi[2])),
+                                     reinterpret_cast<const __m64*>(h + vi[3]));
+      const float* hn = h + nx_;
+      const __m128 q0 = _mm_loadh_pi(_mm_loadl_pi(zero, reinterpret_cast<const __m64*>(hn + vi[0])),
+                                     reinterpret_cast<const __m64*>(hn + vi[1]));
+      const __m128 q1 = _mm_loadh_pi(_mm_loadl_pi(zero, reinterpret_cast<const __m64*>(hn + vi[2])),
+                                     reinterpret_cast<const __m64*>(hn + vi[3]));
+      const __m128 a00 = _mm_shuffle_ps(p0, p1, _MM_SHUFFLE(2, 0, 2, 0));
+      const __m128 a10 = _mm_shuffle_ps(p0, p1, _MM_SHUFFLE(3, 1, 3, 1));
+      const __m128 a01 = _mm_shuffle_ps(q0, q1, _MM_SHUFFLE(2, 0, 2, 0));
+      const __m128 a11 = _mm_shuffle_ps(q0, q1, _MM_SHUFFLE(3, 1, 3, 1));
       const __m128 fi = _mm_cvtepi32_ps(i), fj = _mm_cvtepi32_ps(j);
       auto f_at = [&](__m128 s, __m128 z) {
         const __m128 u = clamp01_4(_mm_sub_ps(_mm_add_ps(vgx, _mm_mul_ps(s, gdx)), fi));
@@ -458,7 +537,8 @@ void World::march4(const float o[3], float gx, float gy, const float* dx, const 
       const __m128 fb = f_at(sb, zsb);
       const __m128 fa_low = _mm_cmple_ps(fa_now, zero);
       const __m128 hit = _mm_and_ps(below, _mm_or_ps(fa_low, _mm_cmple_ps(fb, zero)));
-      if (_mm_movemask_ps(hit) != 0) {
+      const int hit_bits = _mm_movemask_ps(hit);
+      if (hit_bits != 0) {
         const __m128 w = select(fa_low, zero, _mm_div_ps(fa_now, _mm_sub_ps(fa_now, fb)));
         const __m128 t = _mm_add_ps(sa, _mm_mul_ps(_mm_sub_ps(sb, sa), w));
         const __m128 hfx = clamp01_4(_mm_sub_ps(_mm_add_ps(vgx, _mm_mul_ps(t, gdx)), fi));
@@ -468,14 +548,15 @@ void World::march4(const float o[3], float gx, float gy, const float* dx, const 
         _mm_store_ps(hit_t, t);
         _mm_store_ps(hit_fx, hfx);
         _mm_store_ps(hit_fy, hfy);
-        _mm_store_si128(reinterpret_cast<__m128i*>(hit_i), i);
-        _mm_store_si128(reinterpret_cast<__m128i*>(hit_j), j);
-        const int bits = _mm_movemask_ps(hit);
+        storei(hit_i, i);
+        storei(hit_j, j);
         for (int l = 0; l < 4; ++l)
-          if ((bits >> l) & 1)
-            set_hit(&hits[k + l], hit_t[l], o[0], o[1], oz, dx[k + l], dy[k + l], dz[k + l],
-                    hit_i[l], hit_j[l], hit_fx[l], hit_fy[l]);
-        hits_bits |= bits;
+          if ((hit_bits >> l) & 1) {
+            const int k = ray[l];
+            set_hit(&hits[k], hit_t[l], o[0], o[1], oz, dx[k], dy[k], dz[k], hit_i[l], hit_j[l],
+                    hit_fx[l], hit_fy[l]);
+            r->mode[k] = 3;
+          }
         active = _mm_andnot_ps(hit, active);
       }
       fa = select(below, fb, fa);
@@ -485,44 +566,37 @@ void World::march4(const float o[3], float gx, float gy, const float* dx, const 
     }
     // Lanes that did not hit: leave the map's depth range or step to the next cell.
     const __m128 done = _mm_and_ps(active, _mm_cmpge_ps(sb, t1));
-    miss_bits |= _mm_movemask_ps(done);
     active = _mm_andnot_ps(done, active);
     const __m128 step_x = _mm_cmple_ps(x_next, y_next);
     const __m128i sx = _mm_castps_si128(step_x);
     const __m128i ia = _mm_castps_si128(active);
-    i = _mm_add_epi32(i, _mm_and_si128(ia, _mm_and_si128(sx, x_step)));
-    j = _mm_add_epi32(j, _mm_and_si128(ia, _mm_andnot_si128(sx, y_step)));
+    const __m128i di = _mm_and_si128(ia, _mm_and_si128(sx, x_step));
+    const __m128i dj = _mm_and_si128(ia, _mm_andnot_si128(sx, y_step));
+    i = _mm_add_epi32(i, di);
+    j = _mm_add_epi32(j, dj);
+    vtx = _mm_add_epi32(vtx, _mm_or_si128(di, _mm_and_si128(ia, _mm_andnot_si128(sx, y_vstep))));
     x_next = select(active, _mm_add_ps(x_next, _mm_and_ps(step_x, x_delta)), x_next);
     y_next = select(active, _mm_add_ps(y_next, _mm_andnot_ps(step_x, y_delta)), y_next);
-    const __m128i out = _mm_or_si128(
-        _mm_or_si128(_mm_cmplt_epi32(i, izero), _mm_cmpgt_epi32(i, _mm_set1_epi32(ncx - 1))),
-        _mm_or_si128(_mm_cmplt_epi32(j, izero), _mm_cmpgt_epi32(j, _mm_set1_epi32(ncy - 1))));
-    const __m128 left = _mm_and_ps(active, _mm_castsi128_ps(out));
-    miss_bits |= _mm_movemask_ps(left);
-    active = _mm_andnot_ps(left, active);
+    const __m128i out =
+        _mm_or_si128(_mm_or_si128(_mm_cmplt_epi32(i, izero), _mm_cmpgt_epi32(i, last_i)),
+                     _mm_or_si128(_mm_cmplt_epi32(j, izero), _mm_cmpgt_epi32(j, last_j)));
+    const __m128 missed = _mm_or_ps(done, _mm_and_ps(active, _mm_castsi128_ps(out)));
+    active = _mm_andnot_ps(missed, active);
     sa = select(active, sb, sa);
-  }
-  const int active_bits = _mm_movemask_ps(active);
-  alignas(16) std::int32_t mode[4];
-  _mm_store_si128(reinterpret_cast<__m128i*>(mode), load_i(r->mode));
-  for (int l = 0; l < 4; ++l) {
-    if ((hits_bits >> l) & 1) mode[l] = 3;
-    if ((miss_bits >> l) & 1) mode[l] = 4;
-  }
-  _mm_storeu_si128(reinterpret_cast<__m128i*>(r->mode + k),
-                   _mm_load_si128(reinterpret_cast<const __m128i*>(mode)));
-  if (active_bits != 0) {  // march_short goes on from here
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(r->i + k), i);
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(r->j + k), j);
-    _mm_storeu_ps(r->x_next + k, x_next);
-    _mm_storeu_ps(r->y_next + k, y_next);
-    _mm_storeu_ps(r->t0 + k, sa);
-    _mm_storeu_ps(r->fa + k, fa);
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(r->have_fa + k), _mm_castps_si128(have_fa));
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(r->steps + k), _mm_set1_epi32(steps));
+    steps = _mm_sub_epi32(steps, _mm_castps_si128(active));
+    const __m128 gave_up =
+        _mm_and_ps(active, _mm_castsi128_ps(_mm_cmpeq_epi32(steps, short_cells)));
+    active = _mm_andnot_ps(gave_up, active);
+    const int missed_bits = _mm_movemask_ps(missed), gave_up_bits = _mm_movemask_ps(gave_up);
+    if ((missed_bits | gave_up_bits) != 0)
+      for (int l = 0; l < 4; ++l) {
+        if ((missed_bits >> l) & 1) r->mode[ray[l]] = 4;
+        if ((gave_up_bits >> l) & 1) r->mode[ray[l]] = 5;
+      }
   }
 #else
-  (void)o, (void)gx, (void)gy, (void)dx, (void)dy, (void)dz, (void)r, (void)k, (void)hits;
+  (void)o, (void)gx, (void)gy, (void)dx, (void)dy, (void)dz, (void)r, (void)queue, (void)queued,
+      (void)hits;
 #endif
 }
 
@@ -532,16 +606,21 @@ void World::cast_packet(const float o[3], const float* dx, const float* dy, cons
   const float gx = (ox - x0f_) * inv_cell_, gy = (oy - y0f_) * inv_cell_;
   ShortRays r;
   int k = 0;
-  for (; k + 4 <= n; k += 4) {
-    setup_short4(gx, gy, oz, dx, dy, dz, z_top, &r, k);
-    march4(o, gx, gy, dx, dy, dz, &r, k, hits);
-  }
+  for (; k + 4 <= n; k += 4) setup_short4(gx, gy, oz, dx, dy, dz, z_top, &r, k);
   for (; k < n; ++k) setup_short(gx, gy, oz, dx[k], dy[k], dz[k], z_top[k], &r, k);
+#if defined(__SSE2__)
+  // The descending rays march four at a time, each lane taking the next ray when its own ends.
+  std::int32_t queue[kPacket];
+  int queued = 0;
+  for (k = 0; k < n; ++k)
+    if (r.mode[k] == 1) queue[queued++] = k;
+  march_stream(o, gx, gy, dx, dy, dz, &r, queue, queued, hits);
+#endif
   for (k = 0; k < n; ++k) {
     int result = r.mode[k] == 3 ? 1 : 0;
     if (r.mode[k] == 1)
       result = march_short(ox, oy, oz, gx, gy, dx[k], dy[k], dz[k], r, k, &hits[k]);
-    if (r.mode[k] == 2 || result < 0)
+    if (r.mode[k] == 2 || r.mode[k] == 5 || result < 0)
       result = cast_hierarchical(ox, oy, oz, dx[k], dy[k], dz[k], z_top[k], &hits[k]) ? 1 : 0;
     is_hit[k] = static_cast<std::uint8_t>(result);
   }

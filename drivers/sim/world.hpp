@@ -6,7 +6,8 @@
 // holds the maximum height of each block, and a grid of 8 x 8 blocks the maximum of those,
 // so that rays skip empty space. A grid of 4 x 4 cells bounds the heights under a pixel tile's
 // footprint (tile_top), so that a tile's rays start marching just above what they can hit.
-// cast_packet casts a packet of rays with SSE2 set-up and lockstep march, bit-identical to cast().
+// cast_packet casts a packet of rays with SSE2 set-up and march (four lanes, each refilled with
+// the packet's next ray when its own ends), bit-identical to cast().
 #pragma once
 
 #include <cstdint>
@@ -94,11 +95,10 @@ class World {
   // Plain cell march for descending rays: 1 hit, 0 miss, -1 gave up after kShortCells cells.
   int cast_short(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
                  Hit* hit) const;
-  static constexpr int kLockstepCells = 4;  // cells march4 steps four rays together
-  // cast_short's state for a packet of rays: after its set-up (slabs, first cell, DDA axes), or
-  // where march4 left a ray (t0 = start of the current cell, fa = the ray's height above the map
-  // there when have_fa, steps = cells done). mode: 0 miss, 1 short march, 2 hierarchical cast
-  // (the ray does not descend), 3 hit found by march4, 4 miss found by march4.
+  // cast_short's state for a packet of rays after its set-up (slabs, first cell, DDA axes; t0 =
+  // start of the current cell, fa = the ray's height above the map there when have_fa, steps =
+  // cells done). mode: 0 miss, 1 short march, 2 hierarchical cast (the ray does not descend);
+  // march_stream sets 3 (hit), 4 (miss) or 5 (gave up: hierarchical cast).
   struct ShortRays {
     float gdx[kPacket], gdy[kPacket], t0[kPacket], t1[kPacket], fa[kPacket];
     float x_next[kPacket], x_delta[kPacket], y_next[kPacket], y_delta[kPacket];
@@ -111,10 +111,12 @@ class World {
                     const float* z_top, ShortRays* r, int k) const;
   int march_short(float ox, float oy, float oz, float gx, float gy, float dx, float dy, float dz,
                   const ShortRays& r, int k, Hit* hit) const;
-  // The first kLockstepCells cells of march_short for rays k..k+3 at once (SSE2): finished rays
-  // get mode 3 (hit, in hits[k + l]) or 4, the others keep mode 1 with their state updated.
-  void march4(const float o[3], float gx, float gy, const float* dx, const float* dy,
-              const float* dz, ShortRays* r, int k, Hit* hits) const;
+  // march_short for the rays queue[0..queued) (mode 1) four lanes at a time (SSE2), a lane taking
+  // the next queued ray when its own finishes: mode 3 (hit, in hits[k]), 4 (miss) or 5 (gave up
+  // after kShortCells cells: the hierarchical caster takes over).
+  void march_stream(const float o[3], float gx, float gy, const float* dx, const float* dy,
+                    const float* dz, ShortRays* r, const std::int32_t* queue, int queued,
+                    Hit* hits) const;
   bool cast_hierarchical(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
                          Hit* hit) const;
   void rasterize_obstacle(const Obstacle& o, int object_id);
