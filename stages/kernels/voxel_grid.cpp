@@ -196,17 +196,19 @@ inline Channels4 channels_of(std::uint32_t rgba) {
 #endif
 }
 
+// Read instead of a new record's (unwritten) sums.
+constexpr voxel_detail::VoxelSum kZeroSum{0, 0, 0, 0};
+constexpr voxel_detail::ColourSum kZeroColour{{0, 0, 0, 0}};
+
 // The point loop's state across rows.
 struct RowLoopState {
   std::uint32_t records = 0;  // records created so far
   std::uint64_t* record_key;
   voxel_detail::VoxelSum* record_sum;
   voxel_detail::ColourSum* record_colour;
-  const voxel_detail::VoxelSum* zero_sum;  // read instead of a new record's (unwritten) sums
-  const voxel_detail::ColourSum* zero_colour;
 };
 
-// Branch-free selects on bit `pos` of `word`: bt + cmov / adc / sbb on x86-64 (GCC turns
+// Branch-free selects on bit `pos` of `word`: bt + cmov / sbb on x86-64 (GCC turns
 // ?: on these into branches, which mispredict at every run change and every new voxel).
 #if defined(__x86_64__) && defined(__GNUC__)
 template <typename T>
@@ -217,13 +219,6 @@ inline T pick(std::uint64_t word, std::uint64_t pos, T if_set, T if_clear) {
       : [pos] "r"(pos), [word] "r"(word), [set] "r"(if_set)
       : "cc");
   return if_clear;
-}
-inline std::uint32_t add_bit(std::uint32_t value, std::uint64_t word, std::uint64_t pos) {
-  asm("bt %[pos], %[word]\n\tadc $0, %[out]"
-      : [out] "+r"(value)
-      : [pos] "r"(pos), [word] "r"(word)
-      : "cc");
-  return value;
 }
 inline std::int64_t bit_mask(std::uint64_t word, std::uint64_t pos) {  // bit set: all ones
   std::int64_t mask;
@@ -240,9 +235,6 @@ inline T pick(std::uint64_t word, std::uint64_t pos, T if_set, T if_clear) {
   const auto a = reinterpret_cast<std::uintptr_t>(if_clear),
              b = reinterpret_cast<std::uintptr_t>(if_set);
   return reinterpret_cast<T>(a ^ ((a ^ b) & mask));
-}
-inline std::uint32_t add_bit(std::uint32_t value, std::uint64_t word, std::uint64_t pos) {
-  return value + static_cast<std::uint32_t>((word >> pos) & 1);
 }
 inline std::int64_t bit_mask(std::uint64_t word, std::uint64_t pos) {
   return -static_cast<std::int64_t>((word >> pos) & 1);
@@ -261,7 +253,7 @@ inline std::int64_t bit_mask(std::uint64_t word, std::uint64_t pos) {
 // A record's sums are stored (not added) at every point: the running sums of the current run
 // of points in one voxel stay in a register (a read-modify-write per point chained a run's
 // points at store-forwarding latency). A run starts from the sums stored in the record above
-// or from zero (a new record; read from zero_sum, as is any point within a run, so no load
+// or from zero (a new record; read from kZeroSum, as is any point within a run, so no load
 // waits for a recent store).
 template <bool kColor>
 __attribute__((always_inline)) inline void accumulate_row(RowLoopState& s,
@@ -273,8 +265,6 @@ __attribute__((always_inline)) inline void accumulate_row(RowLoopState& s,
   voxel_detail::VoxelSum* const sums = s.record_sum;
   voxel_detail::ColourSum* const colours = s.record_colour;
   std::uint32_t records = s.records;
-  const voxel_detail::VoxelSum* const zero_sum = s.zero_sum;
-  const voxel_detail::ColourSum* const zero_colour = s.zero_colour;
   std::uint32_t last_voxel = 0;
   Sum4 run_sum{};
   Channels4 run_colour{};
@@ -286,33 +276,29 @@ __attribute__((always_inline)) inline void accumulate_row(RowLoopState& s,
     finite_before = finite >> 63;
     const std::uint64_t same = row->same_as_left_bits[w] & finite & left_finite;
     const std::uint64_t from_above = row->same_as_above_bits[w] & finite & ~same;
-    const std::uint64_t fresh = finite & ~same & ~from_above;
-    const std::uint32_t* const row_voxel_above = prev->voxel + w * 64;
-    const std::uint64_t* const row_key = row->key + w * 64;
-    std::uint32_t* const row_voxel = row->voxel + w * 64;
-    const std::int64_t(*const row_offset)[4] = row->offset + w * 64;
-    const std::uint32_t* const row_rgba = kColor ? rgba + w * 64 : nullptr;
+    // (Everything per column addressed from `row` and `prev` and t: few live registers.)
     std::uint64_t bits = finite;
     while (bits != 0) {
       const std::uint64_t pos = static_cast<std::uint64_t>(std::countr_zero(bits));
+      const std::size_t t = w * 64 + pos;
       bits &= bits - 1;
-      std::uint32_t voxel = pick(from_above, pos, row_voxel_above[pos], records);
+      std::uint32_t voxel = pick(from_above, pos, prev->voxel[t], records);
       voxel = pick(same, pos, last_voxel, voxel);
-      record_key[records] = row_key[pos];
-      records = add_bit(records, fresh, pos);
-      row_voxel[pos] = voxel;
+      record_key[records] = row->key[t];
+      records += voxel == records ? 1u : 0u;  // a new record (older ones are below)
+      row->voxel[t] = voxel;
       last_voxel = voxel;
       const std::int64_t keep = bit_mask(same, pos);
       const Sum4* const sum_from = reinterpret_cast<const Sum4*>(pick(
-          from_above, pos, static_cast<const voxel_detail::VoxelSum*>(&sums[voxel]), zero_sum));
-      run_sum = (run_sum & keep) + *sum_from + *reinterpret_cast<const Sum4*>(row_offset[pos]);
+          from_above, pos, static_cast<const voxel_detail::VoxelSum*>(&sums[voxel]), &kZeroSum));
+      run_sum = (run_sum & keep) + *sum_from + *reinterpret_cast<const Sum4*>(row->offset[t]);
       *reinterpret_cast<Sum4*>(&sums[voxel]) = run_sum;
       if constexpr (kColor) {
         const Channels4* const colour_from = reinterpret_cast<const Channels4*>(
             pick(from_above, pos, static_cast<const voxel_detail::ColourSum*>(&colours[voxel]),
-                 zero_colour));
-        run_colour = (run_colour & static_cast<std::uint32_t>(keep)) + *colour_from +
-                     channels_of(row_rgba[pos]);
+                 &kZeroColour));
+        run_colour =
+            (run_colour & static_cast<std::uint32_t>(keep)) + *colour_from + channels_of(rgba[t]);
         *reinterpret_cast<Channels4*>(&colours[voxel]) = run_colour;
       }
     }
@@ -334,6 +320,95 @@ __attribute__((target("avx2"))) void accumulate_row_avx2(RowLoopState& s,
                                                          const voxel_detail::RowBlock* prev,
                                                          std::size_t m, const std::uint32_t* rgba) {
   accumulate_row<kColor>(s, row, prev, m, rgba);
+}
+#endif
+
+// The merge's inputs: records sorted by relative key (bit fields z, y, x), and the output.
+struct MergeArgs {
+  const std::uint64_t* keys;
+  const std::uint32_t* index;
+  std::size_t records;
+  const voxel_detail::VoxelSum* sums;
+  const voxel_detail::ColourSum* colours;
+  float *out_x, *out_y, *out_z;
+  std::uint32_t* out_rgba;
+  std::uint32_t* counts;  // per voxel
+  double leaf[3];
+  std::int64_t base[3];  // voxel coordinate of relative coordinate 0
+  std::uint64_t mask_x, mask_y;
+  int shift_y, shift_z;
+};
+
+typedef std::int32_t Lanes4i __attribute__((vector_size(16)));
+typedef double Lanes4d __attribute__((vector_size(32)));
+
+// Mean colour as mean_colour (channel sum in double, times 1 / count, truncated), four
+// channels at once: the same products, so the same bytes.
+inline std::uint32_t mean_colour_lanes(Channels4 sums, double inv_count) {
+  // uint32 → double exactly: flip the sign bit, convert signed, add 2^31 back.
+  const Lanes4i biased = (Lanes4i)(sums ^ 0x80000000u);
+  const Lanes4d channel = __builtin_convertvector(biased, Lanes4d) + 2147483648.0;
+  const Lanes4i mean = __builtin_convertvector(channel * inv_count, Lanes4i);  // truncates
+#ifdef __SSE2__
+  __m128i packed;
+  std::memcpy(&packed, &mean, sizeof packed);
+  packed = _mm_packus_epi16(_mm_packs_epi32(packed, packed), packed);  // each lane <= 255
+  return static_cast<std::uint32_t>(_mm_cvtsi128_si32(packed));
+#else
+  return static_cast<std::uint32_t>(mean[0]) | static_cast<std::uint32_t>(mean[1]) << 8 |
+         static_cast<std::uint32_t>(mean[2]) << 16 | static_cast<std::uint32_t>(mean[3]) << 24;
+#endif
+}
+
+// Merges the records of each voxel (adjacent after the sort) and writes the voxels in one
+// branch-free pass: a running sum over the sorted records, restarted at each new key, whose
+// centroid is stored at every record to its voxel's output slot (the last store, made with
+// the voxel's total, stays). Returns the number of voxels.
+template <bool kColor>
+__attribute__((always_inline)) inline std::size_t merge_records(const MergeArgs& a) {
+  constexpr std::size_t kAhead = 16;  // records gathered in sorted order: prefetched
+  std::size_t u = ~std::size_t{0};
+  std::uint64_t previous = kNoKey;  // the relative keys are < 2^63
+  Sum4 run{};
+  Channels4 run_colour{};
+  for (std::size_t r = 0; r < a.records; ++r) {
+    if (r + kAhead < a.records) {
+      __builtin_prefetch(&a.sums[a.index[r + kAhead]]);
+      if constexpr (kColor) __builtin_prefetch(&a.colours[a.index[r + kAhead]]);
+    }
+    const std::uint64_t key = a.keys[r];
+    const std::uint32_t v = a.index[r];
+    const std::int64_t keep = -static_cast<std::int64_t>(key == previous);
+    u += static_cast<std::size_t>(keep + 1);
+    previous = key;
+    run = (run & keep) + *reinterpret_cast<const Sum4*>(&a.sums[v]);
+    const double inv_count = 1.0 / static_cast<double>(run[3]);
+    a.out_x[u] = fixed_centroid(a.base[0] + static_cast<std::int64_t>(key & a.mask_x), run[0],
+                                inv_count, a.leaf[0]);
+    a.out_y[u] =
+        fixed_centroid(a.base[1] + static_cast<std::int64_t>((key >> a.shift_y) & a.mask_y), run[1],
+                       inv_count, a.leaf[1]);
+    a.out_z[u] = fixed_centroid(a.base[2] + static_cast<std::int64_t>(key >> a.shift_z), run[2],
+                                inv_count, a.leaf[2]);
+    a.counts[u] = static_cast<std::uint32_t>(run[3]);
+    if constexpr (kColor) {
+      run_colour = (run_colour & static_cast<std::uint32_t>(keep)) +
+                   *reinterpret_cast<const Channels4*>(&a.colours[v]);
+      a.out_rgba[u] = mean_colour_lanes(run_colour, inv_count);
+    }
+  }
+  return u + 1;
+}
+
+template <bool kColor>
+std::size_t merge_records_baseline(const MergeArgs& a) {
+  return merge_records<kColor>(a);
+}
+
+#ifdef ALIGHT_VOXEL_AVX2
+template <bool kColor>
+__attribute__((target("avx2"))) std::size_t merge_records_avx2(const MergeArgs& a) {
+  return merge_records<kColor>(a);
 }
 #endif
 
@@ -588,13 +663,9 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
     return out_of_range == 0;
   };
 
-  static constexpr VoxelSum kZeroSum{0, 0, 0, 0};
-  static constexpr ColourSum kZeroColour{{0, 0, 0, 0}};
   RowLoopState state{.record_key = record_key_.get(),
                      .record_sum = record_sum_.get(),
-                     .record_colour = record_colour_.get(),
-                     .zero_sum = &kZeroSum,
-                     .zero_colour = &kZeroColour};
+                     .record_colour = record_colour_.get()};
   for (std::size_t begin = 0; begin < n_in; begin += width) {
     const std::size_t m = std::min(width, n_in - begin);
     if (!compute_keys(begin, m)) return false;
@@ -649,10 +720,8 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   radix_sort_pairs(keys_.data(), index_.data(), keys_tmp_.data(), index_tmp_.data(), records,
                    key_bits, histogram_);
 
-  // Merge the records of each voxel (adjacent after the sort) and write the voxels in one
-  // branch-free pass: a running sum over the sorted records, restarted at each new key, whose
-  // centroid is stored at every record to its voxel's output slot (the last store, made with
-  // the voxel's total, stays). Point counts go to index_tmp_ (free after the sort).
+  // Merge the records of each voxel and write the voxels (merge_records); point counts go to
+  // index_tmp_ (free after the sort).
   const VoxelSum* const rec_sum = record_sum_.get();
   const ColourSum* const rec_colour = record_colour_.get();
   out.resize(records);  // an upper bound; within capacity once warm
@@ -665,41 +734,30 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   const std::int64_t base[3] = {static_cast<std::int64_t>(lo[0]) - kPackedBias,
                                 static_cast<std::int64_t>(lo[1]) - kPackedBias,
                                 static_cast<std::int64_t>(lo[2]) - kPackedBias};
-  const std::uint64_t mask_x = (std::uint64_t{1} << bits_x) - 1;
-  const std::uint64_t mask_y = (std::uint64_t{1} << bits_y) - 1;
-  constexpr std::size_t kAhead = 16;  // records gathered in sorted order: prefetched
-  std::size_t u = ~std::size_t{0};
-  std::uint64_t previous = kNoKey;  // the relative keys are < 2^63
-  Sum4 run{};
-  Channels4 run_colour{};
-  for (std::size_t r = 0; r < records; ++r) {
-    if (r + kAhead < records) {
-      __builtin_prefetch(&rec_sum[index_[r + kAhead]]);
-      if (color) __builtin_prefetch(&rec_colour[index_[r + kAhead]]);
-    }
-    const std::uint64_t key = keys_[r];
-    const std::uint32_t v = index_[r];
-    const std::int64_t keep = -static_cast<std::int64_t>(key == previous);
-    u += static_cast<std::size_t>(keep + 1);
-    previous = key;
-    run = (run & keep) + *reinterpret_cast<const Sum4*>(&rec_sum[v]);
-    const double inv_count = 1.0 / static_cast<double>(run[3]);
-    out_x[u] = fixed_centroid(base[0] + static_cast<std::int64_t>(key & mask_x), run[0], inv_count,
-                              leaf[0]);
-    out_y[u] = fixed_centroid(base[1] + static_cast<std::int64_t>((key >> shift_y) & mask_y),
-                              run[1], inv_count, leaf[1]);
-    out_z[u] = fixed_centroid(base[2] + static_cast<std::int64_t>(key >> shift_z), run[2],
-                              inv_count, leaf[2]);
-    counts[u] = static_cast<std::uint32_t>(run[3]);
-    if (color) {
-      run_colour = (run_colour & static_cast<std::uint32_t>(keep)) +
-                   *reinterpret_cast<const Channels4*>(&rec_colour[v]);
-      std::uint32_t channels[4];
-      std::memcpy(channels, &run_colour, sizeof channels);
-      out_rgba[u] = mean_colour(channels, inv_count);
-    }
-  }
-  const std::size_t voxels = u + 1;
+  const MergeArgs args{.keys = keys_.data(),
+                       .index = index_.data(),
+                       .records = records,
+                       .sums = rec_sum,
+                       .colours = rec_colour,
+                       .out_x = out_x,
+                       .out_y = out_y,
+                       .out_z = out_z,
+                       .out_rgba = out_rgba,
+                       .counts = counts,
+                       .leaf = {leaf[0], leaf[1], leaf[2]},
+                       .base = {base[0], base[1], base[2]},
+                       .mask_x = (std::uint64_t{1} << bits_x) - 1,
+                       .mask_y = (std::uint64_t{1} << bits_y) - 1,
+                       .shift_y = shift_y,
+                       .shift_z = shift_z};
+  std::size_t u = 0;
+#ifdef ALIGHT_VOXEL_AVX2
+  if (has_avx2)
+    u = color ? merge_records_avx2<true>(args) : merge_records_avx2<false>(args);
+  else
+#endif
+    u = color ? merge_records_baseline<true>(args) : merge_records_baseline<false>(args);
+  const std::size_t voxels = u;
   std::size_t kept = voxels;
   const std::uint32_t min_pts =
       static_cast<std::uint32_t>(std::max(1, config_.min_points_per_voxel));
