@@ -323,6 +323,62 @@ __attribute__((target("avx2"))) void accumulate_row_avx2(RowLoopState& s,
 }
 #endif
 
+// Per axis, the smallest and largest packed (biased) voxel coordinate of n keys; in 32-bit
+// lanes (coordinates are 21 bits), which the AVX2 copy vectorises.
+__attribute__((always_inline)) inline void key_box(const std::uint64_t* keys, std::size_t n,
+                                                   std::uint32_t lo[3], std::uint32_t hi[3]) {
+  std::uint32_t lo_x = ~0u, lo_y = ~0u, lo_z = ~0u, hi_x = 0, hi_y = 0, hi_z = 0;
+  for (std::size_t v = 0; v < n; ++v) {
+    const std::uint64_t k = keys[v];
+    const auto x = static_cast<std::uint32_t>(k & kPackedMask);
+    const auto y = static_cast<std::uint32_t>((k >> kPackedBits) & kPackedMask);
+    const auto z = static_cast<std::uint32_t>(k >> (2 * kPackedBits));
+    lo_x = std::min(lo_x, x);
+    lo_y = std::min(lo_y, y);
+    lo_z = std::min(lo_z, z);
+    hi_x = std::max(hi_x, x);
+    hi_y = std::max(hi_y, y);
+    hi_z = std::max(hi_z, z);
+  }
+  lo[0] = lo_x, lo[1] = lo_y, lo[2] = lo_z;
+  hi[0] = hi_x, hi[1] = hi_y, hi[2] = hi_z;
+}
+
+// Keys relative to the box as bit fields (z, y, x), and the identity permutation.
+__attribute__((always_inline)) inline void relative_keys(const std::uint64_t* keys, std::size_t n,
+                                                         const std::uint64_t lo[3], int shift_y,
+                                                         int shift_z, std::uint64_t* out,
+                                                         std::uint32_t* index) {
+  const std::uint64_t lo_x = lo[0], lo_y = lo[1], lo_z = lo[2];
+  for (std::size_t v = 0; v < n; ++v) {
+    const std::uint64_t k = keys[v];
+    out[v] = ((k & kPackedMask) - lo_x) | ((((k >> kPackedBits) & kPackedMask) - lo_y) << shift_y) |
+             (((k >> (2 * kPackedBits)) - lo_z) << shift_z);
+  }
+  for (std::size_t v = 0; v < n; ++v) index[v] = static_cast<std::uint32_t>(v);
+}
+
+void key_box_baseline(const std::uint64_t* keys, std::size_t n, std::uint32_t lo[3],
+                      std::uint32_t hi[3]) {
+  key_box(keys, n, lo, hi);
+}
+void relative_keys_baseline(const std::uint64_t* keys, std::size_t n, const std::uint64_t lo[3],
+                            int shift_y, int shift_z, std::uint64_t* out, std::uint32_t* index) {
+  relative_keys(keys, n, lo, shift_y, shift_z, out, index);
+}
+#ifdef ALIGHT_VOXEL_AVX2
+__attribute__((target("avx2"))) void key_box_avx2(const std::uint64_t* keys, std::size_t n,
+                                                  std::uint32_t lo[3], std::uint32_t hi[3]) {
+  key_box(keys, n, lo, hi);
+}
+__attribute__((target("avx2"))) void relative_keys_avx2(const std::uint64_t* keys, std::size_t n,
+                                                        const std::uint64_t lo[3], int shift_y,
+                                                        int shift_z, std::uint64_t* out,
+                                                        std::uint32_t* index) {
+  relative_keys(keys, n, lo, shift_y, shift_z, out, index);
+}
+#endif
+
 // The merge's inputs: records sorted by relative key (bit fields z, y, x), and the output.
 struct MergeArgs {
   const std::uint64_t* keys;
@@ -692,15 +748,14 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   // PCL's order is (z, y, x) lexicographic, which the packed key already is; re-key relative
   // to the occupied voxels' box to sort fewer digits.
   const std::uint64_t* const record_key = record_key_.get();
-  std::uint64_t lo[3] = {kPackedMask, kPackedMask, kPackedMask}, hi[3] = {0, 0, 0};
-  for (std::size_t v = 0; v < records; ++v) {
-    const std::uint64_t k = record_key[v];
-    for (int a = 0; a < 3; ++a) {
-      const std::uint64_t c = (k >> (a * kPackedBits)) & kPackedMask;
-      lo[a] = std::min(lo[a], c);
-      hi[a] = std::max(hi[a], c);
-    }
-  }
+  std::uint32_t lo32[3], hi32[3];
+#ifdef ALIGHT_VOXEL_AVX2
+  if (has_avx2)
+    key_box_avx2(record_key, records, lo32, hi32);
+  else
+#endif
+    key_box_baseline(record_key, records, lo32, hi32);
+  const std::uint64_t lo[3] = {lo32[0], lo32[1], lo32[2]}, hi[3] = {hi32[0], hi32[1], hi32[2]};
   // Bit fields (z, y, x) relative to that box: sorted in PCL's order, decoded by shifts.
   const int bits_x = std::bit_width(hi[0] - lo[0]), bits_y = std::bit_width(hi[1] - lo[1]);
   const int bits_z = std::bit_width(hi[2] - lo[2]);
@@ -710,13 +765,12 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   index_.resize(records);
   keys_tmp_.resize(records);
   index_tmp_.resize(records);
-  for (std::size_t v = 0; v < records; ++v) {
-    const std::uint64_t k = record_key[v];
-    keys_[v] = ((k & kPackedMask) - lo[0]) |
-               ((((k >> kPackedBits) & kPackedMask) - lo[1]) << shift_y) |
-               (((k >> (2 * kPackedBits)) - lo[2]) << shift_z);
-    index_[v] = static_cast<std::uint32_t>(v);
-  }
+#ifdef ALIGHT_VOXEL_AVX2
+  if (has_avx2)
+    relative_keys_avx2(record_key, records, lo, shift_y, shift_z, keys_.data(), index_.data());
+  else
+#endif
+    relative_keys_baseline(record_key, records, lo, shift_y, shift_z, keys_.data(), index_.data());
   radix_sort_pairs(keys_.data(), index_.data(), keys_tmp_.data(), index_tmp_.data(), records,
                    key_bits, histogram_);
 
