@@ -18,6 +18,11 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+
+#include <atomic>
+#endif
 
 #include "sse2_lanes.hpp"
 #include "world.hpp"
@@ -510,7 +515,6 @@ void World::march_stream(const float o[3], float gx, float gy, const float* dx, 
     const __m128 zsb = _mm_add_ps(voz, _mm_mul_ps(sb, vdz));
     const __m128 below = _mm_and_ps(active, _mm_cmple_ps(zsb, cmax));
     if (_mm_movemask_ps(below) != 0) {
-      const __m128 zsa = _mm_add_ps(voz, _mm_mul_ps(sa, vdz));
       const float* h = h_.data();
       const __m128 p0 = _mm_loadh_pi(_mm_loadl_pi(zero, reinterpret_cast<const __m64*>(h + vi[0])),
                                      reinterpret_cast<const __m64*>(h + vi[1]));
@@ -533,7 +537,13 @@ void World::march_stream(const float o[3], float gx, float gy, const float* dx, 
         const __m128 b = _mm_add_ps(a01, _mm_mul_ps(_mm_sub_ps(a11, a01), u));
         return _mm_sub_ps(z, _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), v)));
       };
-      const __m128 fa_now = select(have_fa, fa, f_at(sa, zsa));
+      // The entry value is evaluated only where some lane below lacks it (after a cell the ray
+      // passed above), as march_short does.
+      const __m128 need_fa = _mm_andnot_ps(have_fa, below);
+      const __m128 fa_now =
+          _mm_movemask_ps(need_fa) == 0
+              ? fa
+              : select(have_fa, fa, f_at(sa, _mm_add_ps(voz, _mm_mul_ps(sa, vdz))));
       const __m128 fb = f_at(sb, zsb);
       const __m128 fa_low = _mm_cmple_ps(fa_now, zero);
       const __m128 hit = _mm_and_ps(below, _mm_or_ps(fa_low, _mm_cmple_ps(fb, zero)));
@@ -600,6 +610,236 @@ void World::march_stream(const float o[3], float gx, float gy, const float* dx, 
 #endif
 }
 
+#if defined(__x86_64__) && defined(__GNUC__)
+// march_stream with eight lanes (AVX2), chosen at run time (use_avx2()): the same per-lane
+// operations (no FMA: the target adds AVX2 only, and drivers/ builds with -ffp-contract=off),
+// so both widths give the same bits. The compares keep SSE's ordered predicates (false on NaN).
+#pragma GCC push_options
+#pragma GCC target("avx2")
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"  // the lambdas below are inlined, never an ABI edge
+void World::march_stream8(const float o[3], float gx, float gy, const float* dx, const float* dy,
+                          const float* dz, ShortRays* r, const std::int32_t* queue, int queued,
+                          Hit* hits) const {
+  const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.f);
+  const __m256i izero = _mm256_setzero_si256();
+  auto le = [](__m256 a, __m256 b) { return _mm256_cmp_ps(a, b, _CMP_LE_OS); };
+  auto sel = [](__m256 mask, __m256 a, __m256 b) {
+    return _mm256_or_ps(_mm256_and_ps(mask, a), _mm256_andnot_ps(mask, b));
+  };
+  auto clamp01_8 = [one, zero](__m256 v) {  // v < 0 ? 0 : (v > 1 ? 1 : v), as clamp01_4
+    const __m256 m = _mm256_min_ps(one, v);
+    return _mm256_andnot_ps(_mm256_cmp_ps(m, zero, _CMP_LT_OS), m);
+  };
+  const float oz = o[2];
+  const __m256 voz = _mm256_set1_ps(oz), vgx = _mm256_set1_ps(gx), vgy = _mm256_set1_ps(gy);
+  struct Lanes {
+    alignas(32) float dz[8], gdx[8], gdy[8], t1[8], x_delta[8], y_delta[8];
+    alignas(32) float x_next[8], y_next[8], sa[8], fa[8];
+    alignas(32) std::int32_t x_step[8], y_step[8], y_vstep[8];
+    alignas(32) std::int32_t i[8], j[8], vtx[8], have_fa[8], steps[8], active[8];
+  };
+  Lanes L;
+  std::memset(&L, 0, sizeof(L));
+  alignas(32) std::int32_t ray[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  auto loadi = [](const std::int32_t* p) {
+    return _mm256_load_si256(reinterpret_cast<const __m256i*>(p));
+  };
+  auto storei = [](std::int32_t* p, __m256i v) {
+    _mm256_store_si256(reinterpret_cast<__m256i*>(p), v);
+  };
+  __m256 vdz = zero, gdx = zero, gdy = zero, t1 = zero, x_delta = zero, y_delta = zero;
+  __m256 x_next = zero, y_next = zero, sa = zero, fa = zero, have_fa = zero, active = zero;
+  __m256i x_step = izero, y_step = izero, y_vstep = izero, i = izero, j = izero, vtx = izero;
+  __m256i steps = izero;
+  const __m256i short_cells = _mm256_set1_epi32(kShortCells);
+  const __m256i last_i = _mm256_set1_epi32(ncx - 1), last_j = _mm256_set1_epi32(ncy - 1);
+  int next = 0;
+  for (;;) {
+    int lanes = _mm256_movemask_ps(active);
+    if (lanes != 0xff && next < queued) {
+      _mm256_store_ps(L.x_next, x_next);
+      _mm256_store_ps(L.y_next, y_next);
+      _mm256_store_ps(L.sa, sa);
+      _mm256_store_ps(L.fa, fa);
+      storei(L.i, i);
+      storei(L.j, j);
+      storei(L.vtx, vtx);
+      storei(L.have_fa, _mm256_castps_si256(have_fa));
+      storei(L.steps, steps);
+      storei(L.active, _mm256_castps_si256(active));
+      for (int l = 0; l < 8 && next < queued; ++l) {
+        if ((lanes >> l) & 1) continue;
+        const int k = queue[next++];
+        L.dz[l] = dz[k];
+        L.gdx[l] = r->gdx[k];
+        L.gdy[l] = r->gdy[k];
+        L.t1[l] = r->t1[k];
+        L.x_delta[l] = r->x_delta[k];
+        L.y_delta[l] = r->y_delta[k];
+        L.x_next[l] = r->x_next[k];
+        L.y_next[l] = r->y_next[k];
+        L.sa[l] = r->t0[k];
+        L.fa[l] = r->fa[k];
+        L.x_step[l] = r->x_step[k];
+        L.y_step[l] = r->y_step[k];
+        L.y_vstep[l] = r->y_step[k] * nx_;
+        L.i[l] = r->i[k];
+        L.j[l] = r->j[k];
+        L.vtx[l] = r->j[k] * nx_ + r->i[k];
+        L.have_fa[l] = r->have_fa[k] != 0 ? -1 : 0;
+        L.steps[l] = r->steps[k];
+        L.active[l] = -1;
+        ray[l] = k;
+      }
+      vdz = _mm256_load_ps(L.dz);
+      gdx = _mm256_load_ps(L.gdx);
+      gdy = _mm256_load_ps(L.gdy);
+      t1 = _mm256_load_ps(L.t1);
+      x_delta = _mm256_load_ps(L.x_delta);
+      y_delta = _mm256_load_ps(L.y_delta);
+      x_next = _mm256_load_ps(L.x_next);
+      y_next = _mm256_load_ps(L.y_next);
+      sa = _mm256_load_ps(L.sa);
+      fa = _mm256_load_ps(L.fa);
+      x_step = loadi(L.x_step);
+      y_step = loadi(L.y_step);
+      y_vstep = loadi(L.y_vstep);
+      i = loadi(L.i);
+      j = loadi(L.j);
+      vtx = loadi(L.vtx);
+      have_fa = _mm256_castsi256_ps(loadi(L.have_fa));
+      steps = loadi(L.steps);
+      active = _mm256_castsi256_ps(loadi(L.active));
+      lanes = _mm256_movemask_ps(active);
+    }
+    if (lanes == 0) break;
+    const __m256 sb = _mm256_min_ps(t1, _mm256_min_ps(y_next, x_next));
+    const __m256i live = _mm256_castps_si256(active);
+    const __m256i vertex = _mm256_and_si256(live, vtx);
+    alignas(32) std::int32_t vi[8], ci[8];
+    storei(vi, vertex);
+    storei(ci, _mm256_sub_epi32(vertex, _mm256_and_si256(live, j)));
+    const float* cm = cell_max_.data();
+    const __m256 cmax = _mm256_setr_ps(cm[ci[0]], cm[ci[1]], cm[ci[2]], cm[ci[3]], cm[ci[4]],
+                                       cm[ci[5]], cm[ci[6]], cm[ci[7]]);
+    const __m256 zsb = _mm256_add_ps(voz, _mm256_mul_ps(sb, vdz));
+    const __m256 below = _mm256_and_ps(active, le(zsb, cmax));
+    if (_mm256_movemask_ps(below) != 0) {
+      const float* h = h_.data();
+      // (h[v], h[v + 1]) pairs: lanes 0-3 in the low half, 4-7 in the high half.
+      auto pairs = [](const float* p, const std::int32_t* v, int l0) {
+        const __m128 lo =
+            _mm_loadh_pi(_mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(p + v[l0])),
+                         reinterpret_cast<const __m64*>(p + v[l0 + 1]));
+        const __m128 hi = _mm_loadh_pi(
+            _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(p + v[l0 + 4])),
+            reinterpret_cast<const __m64*>(p + v[l0 + 5]));
+        return _mm256_set_m128(hi, lo);
+      };
+      const __m256 p0 = pairs(h, vi, 0), p1 = pairs(h, vi, 2);
+      const __m256 q0 = pairs(h + nx_, vi, 0), q1 = pairs(h + nx_, vi, 2);
+      const __m256 a00 = _mm256_shuffle_ps(p0, p1, _MM_SHUFFLE(2, 0, 2, 0));
+      const __m256 a10 = _mm256_shuffle_ps(p0, p1, _MM_SHUFFLE(3, 1, 3, 1));
+      const __m256 a01 = _mm256_shuffle_ps(q0, q1, _MM_SHUFFLE(2, 0, 2, 0));
+      const __m256 a11 = _mm256_shuffle_ps(q0, q1, _MM_SHUFFLE(3, 1, 3, 1));
+      const __m256 fi = _mm256_cvtepi32_ps(i), fj = _mm256_cvtepi32_ps(j);
+      auto f_at = [&](__m256 s, __m256 z) {
+        const __m256 u = clamp01_8(_mm256_sub_ps(_mm256_add_ps(vgx, _mm256_mul_ps(s, gdx)), fi));
+        const __m256 v = clamp01_8(_mm256_sub_ps(_mm256_add_ps(vgy, _mm256_mul_ps(s, gdy)), fj));
+        const __m256 a = _mm256_add_ps(a00, _mm256_mul_ps(_mm256_sub_ps(a10, a00), u));
+        const __m256 b = _mm256_add_ps(a01, _mm256_mul_ps(_mm256_sub_ps(a11, a01), u));
+        return _mm256_sub_ps(z, _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), v)));
+      };
+      const __m256 need_fa = _mm256_andnot_ps(have_fa, below);
+      const __m256 fa_now =
+          _mm256_movemask_ps(need_fa) == 0
+              ? fa
+              : sel(have_fa, fa, f_at(sa, _mm256_add_ps(voz, _mm256_mul_ps(sa, vdz))));
+      const __m256 fb = f_at(sb, zsb);
+      const __m256 fa_low = le(fa_now, zero);
+      const __m256 hit = _mm256_and_ps(below, _mm256_or_ps(fa_low, le(fb, zero)));
+      const int hit_bits = _mm256_movemask_ps(hit);
+      if (hit_bits != 0) {
+        const __m256 w = sel(fa_low, zero, _mm256_div_ps(fa_now, _mm256_sub_ps(fa_now, fb)));
+        const __m256 t = _mm256_add_ps(sa, _mm256_mul_ps(_mm256_sub_ps(sb, sa), w));
+        const __m256 hfx = clamp01_8(_mm256_sub_ps(_mm256_add_ps(vgx, _mm256_mul_ps(t, gdx)), fi));
+        const __m256 hfy = clamp01_8(_mm256_sub_ps(_mm256_add_ps(vgy, _mm256_mul_ps(t, gdy)), fj));
+        alignas(32) float hit_t[8], hit_fx[8], hit_fy[8];
+        alignas(32) std::int32_t hit_i[8], hit_j[8];
+        _mm256_store_ps(hit_t, t);
+        _mm256_store_ps(hit_fx, hfx);
+        _mm256_store_ps(hit_fy, hfy);
+        storei(hit_i, i);
+        storei(hit_j, j);
+        for (int l = 0; l < 8; ++l)
+          if ((hit_bits >> l) & 1) {
+            const int k = ray[l];
+            set_hit(&hits[k], hit_t[l], o[0], o[1], oz, dx[k], dy[k], dz[k], hit_i[l], hit_j[l],
+                    hit_fx[l], hit_fy[l]);
+            r->mode[k] = 3;
+          }
+        active = _mm256_andnot_ps(hit, active);
+      }
+      fa = sel(below, fb, fa);
+      have_fa = below;
+    } else {
+      have_fa = zero;
+    }
+    const __m256 done = _mm256_and_ps(active, _mm256_cmp_ps(sb, t1, _CMP_GE_OS));
+    active = _mm256_andnot_ps(done, active);
+    const __m256 step_x = le(x_next, y_next);
+    const __m256i sx = _mm256_castps_si256(step_x);
+    const __m256i ia = _mm256_castps_si256(active);
+    const __m256i di = _mm256_and_si256(ia, _mm256_and_si256(sx, x_step));
+    const __m256i dj = _mm256_and_si256(ia, _mm256_andnot_si256(sx, y_step));
+    i = _mm256_add_epi32(i, di);
+    j = _mm256_add_epi32(j, dj);
+    vtx = _mm256_add_epi32(
+        vtx, _mm256_or_si256(di, _mm256_and_si256(ia, _mm256_andnot_si256(sx, y_vstep))));
+    x_next = sel(active, _mm256_add_ps(x_next, _mm256_and_ps(step_x, x_delta)), x_next);
+    y_next = sel(active, _mm256_add_ps(y_next, _mm256_andnot_ps(step_x, y_delta)), y_next);
+    const __m256i out = _mm256_or_si256(
+        _mm256_or_si256(_mm256_cmpgt_epi32(izero, i), _mm256_cmpgt_epi32(i, last_i)),
+        _mm256_or_si256(_mm256_cmpgt_epi32(izero, j), _mm256_cmpgt_epi32(j, last_j)));
+    const __m256 missed = _mm256_or_ps(done, _mm256_and_ps(active, _mm256_castsi256_ps(out)));
+    active = _mm256_andnot_ps(missed, active);
+    sa = sel(active, sb, sa);
+    steps = _mm256_sub_epi32(steps, _mm256_castps_si256(active));
+    const __m256 gave_up =
+        _mm256_and_ps(active, _mm256_castsi256_ps(_mm256_cmpeq_epi32(steps, short_cells)));
+    active = _mm256_andnot_ps(gave_up, active);
+    const int missed_bits = _mm256_movemask_ps(missed), gave_up_bits = _mm256_movemask_ps(gave_up);
+    if ((missed_bits | gave_up_bits) != 0)
+      for (int l = 0; l < 8; ++l) {
+        if ((missed_bits >> l) & 1) r->mode[ray[l]] = 4;
+        if ((gave_up_bits >> l) & 1) r->mode[ray[l]] = 5;
+      }
+  }
+}
+
+#pragma GCC diagnostic pop
+#pragma GCC pop_options
+
+namespace {
+std::atomic<int> g_march_width{0};  // 0: widest the CPU has, 4: SSE2 only
+}  // namespace
+
+bool World::use_avx2() {
+  static const bool has_avx2 = __builtin_cpu_supports("avx2") != 0;
+  return has_avx2 && g_march_width.load(std::memory_order_relaxed) != 4;
+}
+void World::set_march_width(int lanes) {
+  g_march_width.store(lanes == 4 ? 4 : 0, std::memory_order_relaxed);
+}
+#else
+bool World::use_avx2() {
+  return false;
+}
+void World::set_march_width(int) {}
+#endif
+
 void World::cast_packet(const float o[3], const float* dx, const float* dy, const float* dz,
                         const float* z_top, int n, Hit* hits, std::uint8_t* is_hit) const {
   const float ox = o[0], oy = o[1], oz = o[2];
@@ -614,7 +854,12 @@ void World::cast_packet(const float o[3], const float* dx, const float* dy, cons
   int queued = 0;
   for (k = 0; k < n; ++k)
     if (r.mode[k] == 1) queue[queued++] = k;
-  march_stream(o, gx, gy, dx, dy, dz, &r, queue, queued, hits);
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (use_avx2())
+    march_stream8(o, gx, gy, dx, dy, dz, &r, queue, queued, hits);
+  else
+#endif
+    march_stream(o, gx, gy, dx, dy, dz, &r, queue, queued, hits);
 #endif
   for (k = 0; k < n; ++k) {
     int result = r.mode[k] == 3 ? 1 : 0;

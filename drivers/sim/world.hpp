@@ -48,6 +48,11 @@ class World {
   // z_top[k]; hits[k] and is_hit[k] (0 / 1) receive what cast() would return, bit for bit. The
   // per-ray set-up of the short march runs four rays at a time (SSE2, same float operations).
   static constexpr int kPacket = 64;
+  // The packet march runs eight lanes with AVX2 where the CPU has it (checked once at run time),
+  // else four with SSE2; both give the same bits. set_march_width(4) forces the SSE2 path (for
+  // tests comparing the two), set_march_width(0) restores the default. Process-wide.
+  static void set_march_width(int lanes);
+  static bool use_avx2();
   void cast_packet(const float o[3], const float* dx, const float* dy, const float* dz,
                    const float* z_top, int n, Hit* hits, std::uint8_t* is_hit) const;
   // The plain hierarchical march from the top of the map: the reference cast() must agree with.
@@ -117,6 +122,9 @@ class World {
   void march_stream(const float o[3], float gx, float gy, const float* dx, const float* dy,
                     const float* dz, ShortRays* r, const std::int32_t* queue, int queued,
                     Hit* hits) const;
+  void march_stream8(const float o[3], float gx, float gy, const float* dx, const float* dy,
+                     const float* dz, ShortRays* r, const std::int32_t* queue, int queued,
+                     Hit* hits) const;  // march_stream with eight AVX2 lanes
   bool cast_hierarchical(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
                          Hit* hit) const;
   void rasterize_obstacle(const Obstacle& o, int object_id);

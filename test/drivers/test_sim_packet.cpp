@@ -1,7 +1,8 @@
 // The packet caster (SSE2 set-up and lockstep march, World::cast_packet) against the scalar
 // caster (World::cast), ray by ray: the hit flag and every field of the hit must be the same
 // bits, for packet sizes that are and are not multiples of four, for rays along the grid axes,
-// level and rising rays, and for height bounds above, inside and below the map.
+// level and rising rays, and for height bounds above, inside and below the map; with the march
+// forced to four SSE2 lanes and with the default (eight AVX2 lanes where the CPU has them).
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -91,18 +92,56 @@ std::size_t compare_packets(const Scenario& s, std::uint64_t seed, int packets,
   return rays;
 }
 
+// Restores the default march width when a test ends, however it ends.
+struct MarchWidthGuard {
+  ~MarchWidthGuard() { sim::World::set_march_width(0); }
+};
+
+// Both packet march widths: four SSE2 lanes (forced) and the default (eight AVX2 lanes where the
+// CPU has them, else four again).
 TEST(SimPacket, PacketCastIsBitIdenticalToScalarCast) {
   Scenario hall;
   ASSERT_TRUE(
       load_scenario(std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/hall_high_density_low.yaml",
                     &hall)
           .is_ok());
-  for (const Scenario& s : {hall, random_scenario(1), random_scenario(4)}) {
-    std::size_t hits = 0;
-    const std::size_t rays = compare_packets(s, 77, 400, &hits);
-    EXPECT_GT(rays, 4000u) << s.name;
-    EXPECT_GT(hits, rays / 4) << s.name;  // the comparison covers many hits, not just misses
-    EXPECT_LT(hits, rays) << s.name;
+  MarchWidthGuard guard;
+  for (const int width : {4, 0}) {
+    sim::World::set_march_width(width);
+    EXPECT_EQ(sim::World::use_avx2(), width == 0 && __builtin_cpu_supports("avx2") != 0);
+    for (const Scenario& s : {hall, random_scenario(1), random_scenario(4)}) {
+      std::size_t hits = 0;
+      const std::size_t rays = compare_packets(s, 77, 400, &hits);
+      EXPECT_GT(rays, 4000u) << s.name << " width " << width;
+      EXPECT_GT(hits, rays / 4) << s.name;  // the comparison covers many hits, not just misses
+      EXPECT_LT(hits, rays) << s.name;
+    }
+  }
+}
+
+bool same_mat(const cv::Mat& a, const cv::Mat& b) {
+  if (a.size() != b.size() || a.type() != b.type()) return false;
+  for (int r = 0; r < a.rows; ++r)
+    if (std::memcmp(a.ptr(r), b.ptr(r), a.cols * a.elemSize()) != 0) return false;
+  return true;
+}
+
+// Whole frames (every output) rendered with the four-lane march and with the default one.
+TEST(SimPacket, FramesAreTheSameWithEitherMarchWidth) {
+  MarchWidthGuard guard;
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(random_scenario(1), &sim).is_ok());
+  for (const std::size_t frame : {std::size_t{0}, sim->num_frames() / 2}) {
+    Frame four, wide;
+    sim::World::set_march_width(4);
+    ASSERT_TRUE(sim->render(frame, four).is_ok());
+    sim::World::set_march_width(0);
+    ASSERT_TRUE(sim->render(frame, wide).is_ok());
+    EXPECT_TRUE(same_mat(four.left, wide.left)) << frame;
+    EXPECT_TRUE(same_mat(four.right, wide.right)) << frame;
+    EXPECT_TRUE(same_mat(four.depth, wide.depth)) << frame;
+    EXPECT_TRUE(same_mat(four.rgb, wide.rgb)) << frame;
+    EXPECT_TRUE(same_mat(four.labels, wide.labels)) << frame;
   }
 }
 
