@@ -743,7 +743,10 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
     std::swap(cur, above);
   }
   const std::size_t records = state.records;
-  if (records == 0) return true;
+  if (records == 0) {
+    out.clear();
+    return true;
+  }
 
   // PCL's order is (z, y, x) lexicographic, which the packed key already is; re-key relative
   // to the occupied voxels' box to sort fewer digits.
@@ -778,7 +781,7 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   // index_tmp_ (free after the sort).
   const VoxelSum* const rec_sum = record_sum_.get();
   const ColourSum* const rec_colour = record_colour_.get();
-  out.resize(records);  // an upper bound; within capacity once warm
+  out.resize(records);  // an upper bound; within capacity once warm; every slot is written
   float* const out_x = out.x.data();
   float* const out_y = out.y.data();
   float* const out_z = out.z.data();
@@ -835,11 +838,14 @@ Status VoxelGrid::run(const PointCloud& in, PointCloud& out) {
   if (!configured_) return Status(StatusCode::kFailedPrecondition, "voxel: run before configure");
   out.copy_layout_from(in);
   out.has_normals = false;
-  out.clear();
   occupied_voxels_ = 0;
   const std::size_t n_in = in.size();
-  if (n_in > std::numeric_limits<std::uint32_t>::max())
+  if (n_in > std::numeric_limits<std::uint32_t>::max()) {
+    out.clear();
     return Status(StatusCode::kOutOfRange, "voxel: more than 2^32-1 input points");
+  }
+  // (Not cleared first: the hash path resizes `out` from its previous size, so only the
+  // points beyond it are zero-filled before being written.)
   // The hash path reserves one record per point (only within the configured capacity) and
   // sums colour channels in uint32 (exact below 2^24 points: 255 · 2^24 < 2^32).
   if (!in.has_label && n_in <= record_capacity_ && n_in < (std::size_t{1} << 24) &&
