@@ -268,17 +268,31 @@ TEST(VoxelGrid, VoxelsMetAgainAfterEvictionAreMerged) {
 // different clouds must give what a fresh one gives (row blocks keep older rows' data).
 TEST(VoxelGrid, NanRunsAndRowEndsGiveTheSortPathsOutputOnBothVectorPaths) {
   constexpr std::uint32_t kWidth = 203, kHeight = 40;
-  auto sphere = testing::noisy_sphere({0.1, 0.05, 1.3}, 0.35, kWidth * kHeight, 0.01, 21);
-  PointCloud in = sphere;
-  in.width = kWidth;
-  in.height = kHeight;
+  // A depth-image-like surface (neighbouring pixels share voxels, as in a stereo cloud).
+  auto surface = [](std::uint32_t width, std::uint32_t height, float z0, unsigned seed) {
+    PointCloud cloud;
+    std::uint64_t state = seed;
+    for (std::uint32_t r = 0; r < height; ++r)
+      for (std::uint32_t c = 0; c < width; ++c) {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        const float noise = static_cast<float>(state >> 40) * (1.0f / 16777216.0f) - 0.5f;
+        const float x = -0.4f + 0.004f * static_cast<float>(c);
+        const float y = -0.1f + 0.004f * static_cast<float>(r);
+        cloud.push_back(x, y,
+                        z0 + 0.05f * std::sin(6.0f * x) * std::cos(4.0f * y) + 0.003f * noise);
+      }
+    cloud.width = width;
+    cloud.height = height;
+    return cloud;
+  };
+  PointCloud in = surface(kWidth, kHeight, 1.3f, 21);
   for (std::uint32_t r = 0; r < kHeight; ++r)
     for (std::uint32_t c = 0; c < kWidth; ++c) {
       const std::size_t i = std::size_t{r} * kWidth + c;
       const bool long_run = r % 5 == 1 && c >= 9 && c < 9 + 17 * (r % 7 + 1);  // 17 to 119
       const bool row_end = r % 3 == 0 && c + 1 + r % 11 >= kWidth;             // 1 to 11 at the end
       const bool row_start = r % 4 == 2 && c < r % 9;
-      const bool whole_row = r == 7 || r == 8 || r == kHeight - 1;
+      const bool whole_row = r == 7 || r == 8 || r == kHeight - 1 || (r == 0 && c >= 40 && c < 90);
       const bool isolated = (i * 2654435761u) % 97 == 0;
       if (long_run || row_end || whole_row) in.x[i] = NAN;
       if (row_start) in.y[i] = INFINITY;
@@ -290,10 +304,11 @@ TEST(VoxelGrid, NanRunsAndRowEndsGiveTheSortPathsOutputOnBothVectorPaths) {
   PointCloud labelled = in;
   labelled.has_label = true;
   labelled.label.assign(in.size(), 2);
-  PointCloud other = testing::noisy_sphere({-0.3, 0.2, 0.9}, 0.2, kWidth * kHeight, 0.01, 4);
-  other.width = kWidth;
-  other.height = kHeight;
-  for (float leaf : {0.004f, 0.02f, 0.1f}) {
+  // The same surface's first rows without holes: a run on them leaves true keys with its own
+  // record numbers in the object's row blocks, which must not leak into the next run (whose
+  // row 0 has a hole there).
+  const PointCloud other = surface(kWidth, 2, 1.3f, 21);  // its first two rows
+  for (float leaf : {0.003f, 0.01f, 0.05f}) {
     PointCloud reference;
     VoxelGrid sorter;
     ASSERT_TRUE(sorter.configure({.leaf_size_m = {leaf, leaf, leaf}}, in.size()).is_ok());
