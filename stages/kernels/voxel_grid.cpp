@@ -247,7 +247,7 @@ inline std::int64_t bit_mask(std::uint64_t word, std::uint64_t pos) {
 // (same key, both finite), else that of the point above (same column, previous row), else a
 // new one. The new record's key is written at every point, past the last record, and kept by
 // counting it. There is no lookup of older voxels: a voxel met again gets another record
-// (40,382 records for 32,921 voxels on the table scene), merged after the sort, exactly,
+// (40,545 records for 32,921 voxels on the table scene), merged after the sort, exactly,
 // since the sums are integers (a lookup's branch mispredicted at most new voxels, and cost
 // more than the merge of the extra records).
 // A record's sums are stored (not added) at every point: the running sums of the current run
@@ -559,11 +559,10 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
   return Status::ok();
 }
 
-// The voxel of each finite point, in input order: that of the previous point, or of the
-// point above it (organised clouds: same column, previous row), or of a small direct-mapped
-// cache of recent voxels, else a new record. A voxel evicted from the cache and met again
-// gets a second record (116 of 32,921 voxels on the table scene); records of one voxel are
-// merged after the sort, exactly, because the sums are integers.
+// The voxel of each finite point, in input order: that of the point to its left or of the
+// point above it (organised clouds: same column, previous row), else a new record (see
+// accumulate_row); records of one voxel are merged after the sort, exactly, because the sums
+// are integers.
 bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   const std::size_t n_in = in.size();
   const float inv[3] = {1.0f / config_.leaf_size_m[0], 1.0f / config_.leaf_size_m[1],

@@ -17,16 +17,20 @@
 //   Method   voxel coordinates floor(p · (1/leaf)) in float exactly as PCL computes them, so
 //            boundary points land in the same voxel as in PCL. Hash path (no labels, < 2^24
 //            points, every voxel coordinate within ±2^20): rows of points (an organised
-//            cloud's rows) get their keys (z, y, x packed in 63 bits) and fixed-point offsets
-//            in one vector pass (AVX2 when the CPU has it, else SSE2; identical results); then
-//            each point's voxel is that of the previous point or of the point above it (same
-//            column, previous row; selected branch-free), else of a 2048-entry direct-mapped
-//            cache of recent voxels, else a new record. No global hash table: a voxel evicted
-//            from the cache and met again gets a second record (116 of 32,921 on the table
-//            scene); after an LSD radix sort of the records into PCL's order the records of
-//            one voxel are adjacent and merged, exactly. Otherwise (labels, huge extents):
-//            64-bit voxel keys over the bounding box, LSD radix sort of all points (stable).
-//            Both paths give the same output bit for bit.
+//            cloud's rows) get their keys (z, y, x packed in 63 bits), fixed-point offsets
+//            (x, y, z, 1 in int64), finite bits and "same key as the point to the left / above"
+//            bits in one vector pass (AVX2 when the CPU has it, else SSE2; identical results;
+//            eight non-finite points in a row are skipped). The point loop visits the finite
+//            bits without a branch per point: a point's record is that of the point to its
+//            left, else that of the point above (same column, previous row), else a new one
+//            (bt/cmov selects); a run's sums stay in a register and are stored to its record.
+//            No lookup of older voxels: a voxel met again gets another record (40,545 records
+//            for 32,921 voxels on the table scene); after an LSD radix sort of the records
+//            into PCL's order (keys relative to the records' box, as bit fields) the records
+//            of one voxel are adjacent and merged, exactly, in one branch-free pass that
+//            writes the output. Otherwise (labels, huge extents): 64-bit voxel keys over the
+//            bounding box, LSD radix sort of all points (stable). Both paths give the same
+//            output bit for bit.
 //   Params   VoxelGridConfig below.
 //   Deviation from PCL: PCL computes the voxel index in int32 and, when the grid holds more
 //            than INT32_MAX voxels, warns and returns its input unchanged. Here keys are 64-bit
@@ -34,11 +38,11 @@
 //            coordinates whose voxel index would not fit in int64, gets a kOutOfRange status and
 //            an empty output — never a silent pass-through. PCL's min_points_per_voxel default is
 //            0, which behaves like 1.
-//   Memory   configure(max_points) reserves keys, indices, scratch and records (~100 bytes/point
-//            of address space); the hash path touches ~80 bytes per record (key, sums, colour,
-//            sort buffers) plus ~120 KiB of row blocks and cache, the sort path ~24
-//            bytes/point. run() allocates only if the input exceeds max_points or `out` is below
-//            capacity.
+//   Memory   configure(max_points) reserves keys, indices, scratch and records (~110 bytes/point
+//            of address space); the hash path touches 40 bytes per record (key, sums; 56 with
+//            colour) plus 12 bytes per record of sort buffers and ~180 KiB of row blocks, the
+//            sort path ~24 bytes/point. run() allocates only if the input exceeds max_points
+//            or `out` is below capacity.
 //   Threads  one object per thread. With use_parallel (oneTBB builds) the sort path's key pass
 //            runs in parallel (the hash path is serial and faster); results are identical.
 #pragma once
