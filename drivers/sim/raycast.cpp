@@ -819,6 +819,99 @@ void World::march_stream8(const float o[3], float gx, float gy, const float* dx,
   }
 }
 
+// setup_short4 for eight rays (AVX2): the same lane-wise operations.
+void World::setup_short8(float gx, float gy, float oz, const float* dx, const float* dy,
+                         const float* dz, const float* z_top, ShortRays* r, int k) const {
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.f), inf = _mm256_set1_ps(kInf);
+  auto sel = [](__m256 mask, __m256 a, __m256 b) {
+    return _mm256_or_ps(_mm256_and_ps(mask, a), _mm256_andnot_ps(mask, b));
+  };
+  auto sel_i = [](__m256i mask, __m256i a, __m256i b) {
+    return _mm256_or_si256(_mm256_and_si256(mask, a), _mm256_andnot_si256(mask, b));
+  };
+  auto floor_int8 = [](__m256 v) {  // floor_int4
+    const __m256i i = _mm256_cvttps_epi32(v);
+    return _mm256_add_epi32(
+        i, _mm256_castps_si256(_mm256_cmp_ps(v, _mm256_cvtepi32_ps(i), _CMP_LT_OS)));
+  };
+  auto clamp8 = [&](__m256i v, int hi) {  // clamp4
+    const __m256i vhi = _mm256_set1_epi32(hi);
+    v = _mm256_andnot_si256(_mm256_srai_epi32(v, 31), v);
+    return sel_i(_mm256_cmpgt_epi32(v, vhi), vhi, v);
+  };
+  auto axis_init8 = [&](float origin, __m256 dir, __m256 inv_dir, __m256 t, __m256i cell,
+                        __m256i* step, __m256* t_next, __m256* t_delta) {  // axis_init4
+    const __m256 pos = _mm256_cmp_ps(dir, zero, _CMP_GT_OS);
+    const __m256 neg = _mm256_cmp_ps(dir, zero, _CMP_LT_OS);
+    const __m256i boundary = _mm256_sub_epi32(cell, _mm256_castps_si256(pos));
+    const __m256 tn =
+        _mm256_mul_ps(_mm256_sub_ps(_mm256_cvtepi32_ps(boundary), _mm256_set1_ps(origin)), inv_dir);
+    const __m256 moving = _mm256_or_ps(pos, neg);
+    *t_delta = _mm256_andnot_ps(_mm256_set1_ps(-0.f), inv_dir);
+    *step = _mm256_sub_epi32(_mm256_castps_si256(neg), _mm256_castps_si256(pos));
+    *t_next = _mm256_max_ps(t, sel(moving, tn, inf));
+  };
+  const __m256 vdx = _mm256_loadu_ps(dx + k), vdy = _mm256_loadu_ps(dy + k);
+  const __m256 vdz = _mm256_loadu_ps(dz + k), vtop = _mm256_loadu_ps(z_top + k);
+  const __m256 ic = _mm256_set1_ps(inv_cell_);
+  const __m256 gdx = _mm256_mul_ps(vdx, ic), gdy = _mm256_mul_ps(vdy, ic);
+  const __m256 gdx_zero = _mm256_cmp_ps(gdx, zero, _CMP_EQ_OQ);
+  const __m256 gdy_zero = _mm256_cmp_ps(gdy, zero, _CMP_EQ_OQ);
+  const __m256 inv_gdx = sel(gdx_zero, inf, _mm256_div_ps(one, gdx));
+  const __m256 inv_gdy = sel(gdy_zero, inf, _mm256_div_ps(one, gdy));
+  const __m256 inv_dz = _mm256_div_ps(one, vdz);
+  const __m256 voz = _mm256_set1_ps(oz);
+  __m256 t0 = _mm256_mul_ps(
+      _mm256_sub_ps(
+          _mm256_add_ps(_mm256_min_ps(_mm256_set1_ps(zmax_), vtop), _mm256_set1_ps(1e-3f)), voz),
+      inv_dz);
+  t0 = _mm256_max_ps(t0, _mm256_set1_ps(1e-4f));
+  __m256 t1 = _mm256_mul_ps(_mm256_sub_ps(_mm256_set1_ps(zmin_ - 1e-3f), voz), inv_dz);
+  const int ncx = nx_ - 1, ncy = ny_ - 1;  // cells
+  auto slab = [&](float o, __m256 d_zero, __m256 inv_d, float hi) {
+    const __m256 ta = _mm256_mul_ps(_mm256_set1_ps(-o), inv_d);
+    const __m256 tb = _mm256_mul_ps(_mm256_set1_ps(hi - o), inv_d);
+    const __m256 lo = _mm256_min_ps(tb, ta), up = _mm256_max_ps(ta, tb);
+    t0 = sel(d_zero, t0, _mm256_max_ps(lo, t0));
+    t1 = sel(d_zero, t1, _mm256_min_ps(up, t1));
+    const __m256 inside = (o >= 0.f && o <= hi) ? _mm256_castsi256_ps(_mm256_set1_epi32(-1)) : zero;
+    return sel(d_zero, inside, _mm256_cmp_ps(t0, t1, _CMP_LE_OS));
+  };
+  const __m256 pass_x = slab(gx, gdx_zero, inv_gdx, static_cast<float>(ncx));
+  const __m256 pass_y = slab(gy, gdy_zero, inv_gdy, static_cast<float>(ncy));
+  const __m256 vgx = _mm256_set1_ps(gx), vgy = _mm256_set1_ps(gy);
+  const __m256i i = clamp8(floor_int8(_mm256_add_ps(vgx, _mm256_mul_ps(t0, gdx))), ncx - 1);
+  const __m256i j = clamp8(floor_int8(_mm256_add_ps(vgy, _mm256_mul_ps(t0, gdy))), ncy - 1);
+  __m256i x_step, y_step;
+  __m256 x_next, x_delta, y_next, y_delta;
+  axis_init8(gx, gdx, inv_gdx, t0, i, &x_step, &x_next, &x_delta);
+  axis_init8(gy, gdy, inv_gdy, t0, j, &y_step, &y_next, &y_delta);
+  const __m256i miss = _mm256_castps_si256(_mm256_cmp_ps(vtop, _mm256_set1_ps(zmin_), _CMP_LT_OS));
+  const __m256i descends = _mm256_castps_si256(_mm256_cmp_ps(vdz, zero, _CMP_LT_OS));
+  const __m256i pass = _mm256_castps_si256(_mm256_and_ps(pass_x, pass_y));
+  const __m256i mode = _mm256_andnot_si256(
+      miss, sel_i(descends, _mm256_and_si256(pass, _mm256_set1_epi32(1)), _mm256_set1_epi32(2)));
+  auto storei = [](std::int32_t* p, __m256i v) {
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v);
+  };
+  storei(r->mode + k, mode);
+  _mm256_storeu_ps(r->gdx + k, gdx);
+  _mm256_storeu_ps(r->gdy + k, gdy);
+  _mm256_storeu_ps(r->t0 + k, t0);
+  _mm256_storeu_ps(r->t1 + k, t1);
+  storei(r->i + k, i);
+  storei(r->j + k, j);
+  storei(r->x_step + k, x_step);
+  storei(r->y_step + k, y_step);
+  _mm256_storeu_ps(r->x_next + k, x_next);
+  _mm256_storeu_ps(r->x_delta + k, x_delta);
+  _mm256_storeu_ps(r->y_next + k, y_next);
+  _mm256_storeu_ps(r->y_delta + k, y_delta);
+  _mm256_storeu_ps(r->fa + k, zero);
+  storei(r->have_fa + k, _mm256_setzero_si256());
+  storei(r->steps + k, _mm256_setzero_si256());
+}
+
 #pragma GCC diagnostic pop
 #pragma GCC pop_options
 
@@ -846,6 +939,11 @@ void World::cast_packet(const float o[3], const float* dx, const float* dy, cons
   const float gx = (ox - x0f_) * inv_cell_, gy = (oy - y0f_) * inv_cell_;
   ShortRays r;
   int k = 0;
+#if defined(__x86_64__) && defined(__GNUC__)
+  const bool avx2 = use_avx2();
+  if (avx2)
+    for (; k + 8 <= n; k += 8) setup_short8(gx, gy, oz, dx, dy, dz, z_top, &r, k);
+#endif
   for (; k + 4 <= n; k += 4) setup_short4(gx, gy, oz, dx, dy, dz, z_top, &r, k);
   for (; k < n; ++k) setup_short(gx, gy, oz, dx[k], dy[k], dz[k], z_top[k], &r, k);
 #if defined(__SSE2__)
@@ -855,7 +953,7 @@ void World::cast_packet(const float o[3], const float* dx, const float* dy, cons
   for (k = 0; k < n; ++k)
     if (r.mode[k] == 1) queue[queued++] = k;
 #if defined(__x86_64__) && defined(__GNUC__)
-  if (use_avx2())
+  if (avx2)
     march_stream8(o, gx, gy, dx, dy, dz, &r, queue, queued, hits);
   else
 #endif

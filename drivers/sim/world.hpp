@@ -122,6 +122,8 @@ class World {
   void march_stream(const float o[3], float gx, float gy, const float* dx, const float* dy,
                     const float* dz, ShortRays* r, const std::int32_t* queue, int queued,
                     Hit* hits) const;
+  void setup_short8(float gx, float gy, float oz, const float* dx, const float* dy, const float* dz,
+                    const float* z_top, ShortRays* r, int k) const;  // setup_short4, AVX2
   void march_stream8(const float o[3], float gx, float gy, const float* dx, const float* dy,
                      const float* dz, ShortRays* r, const std::int32_t* queue, int queued,
                      Hit* hits) const;  // march_stream with eight AVX2 lanes
