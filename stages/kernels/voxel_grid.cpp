@@ -554,7 +554,7 @@ Status VoxelGrid::configure(const VoxelGridConfig& config, std::size_t max_point
     record_colour_ = std::make_unique_for_overwrite<ColourSum[]>(max_points);
   }
   static_assert(kMaxRow == kMaxRowPoints);
-  row_blocks_.resize(2);
+  if (!row_blocks_) row_blocks_ = std::make_unique_for_overwrite<RowBlock[]>(2);
   configured_ = true;
   return Status::ok();
 }

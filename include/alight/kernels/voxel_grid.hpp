@@ -40,9 +40,9 @@
 //            0, which behaves like 1.
 //   Memory   configure(max_points) reserves keys, indices, scratch and records (~110 bytes/point
 //            of address space); the hash path touches 40 bytes per record (key, sums; 56 with
-//            colour) plus 12 bytes per record of sort buffers and ~180 KiB of row blocks, the
-//            sort path ~24 bytes/point. run() allocates only if the input exceeds max_points
-//            or `out` is below capacity.
+//            colour) plus 12 bytes per record of sort buffers and the row blocks (~44 bytes per
+//            column of the widest row), the sort path ~24 bytes/point. run() allocates only if the
+//            input exceeds max_points or `out` is below capacity.
 //   Threads  one object per thread. With use_parallel (oneTBB builds) the sort path's key pass
 //            runs in parallel (the hash path is serial and faster); results are identical.
 #pragma once
@@ -113,7 +113,8 @@ class VoxelGrid {
   std::unique_ptr<std::uint64_t[]> record_key_;
   std::unique_ptr<VoxelSum[]> record_sum_;
   std::unique_ptr<ColourSum[]> record_colour_;
-  std::vector<RowBlock> row_blocks_;  // the current and the previous row
+  // The current and the previous row, uninitialised: only the columns a cloud has are touched.
+  std::unique_ptr<RowBlock[]> row_blocks_;
   std::size_t occupied_voxels_ = 0;
   std::vector<std::uint64_t> keys_, keys_tmp_;
   std::vector<std::uint32_t> index_, index_tmp_;
