@@ -1,9 +1,10 @@
 // Simulator: trajectory, odometry noise, rig and per-frame rendering (see simulator.hpp).
 // Rows are rendered in packets of World::kPacket pixels: ray directions, casts
 // (World::cast_packet), shading, texture, sensor noise and stores each run over the packet,
-// four pixels at a time with SSE2 (part of x86-64, so no run-time dispatch) where that pays;
-// every lane performs the scalar expression's float operations in the same order, so the
-// bytes are those of the plain per-pixel loop.
+// four pixels at a time with SSE2 where that pays, the texture and sensor-noise passes eight at a
+// time with AVX2 where the CPU has it (sim::World::use_avx2(), checked once at run time); every
+// lane performs the scalar expression's float operations in the same order, so the bytes are
+// those of the plain per-pixel loop on either path.
 #include "alight/drivers/simulator.hpp"
 
 #include <algorithm>
@@ -14,6 +15,9 @@
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
 #endif
 
 #include "noise.hpp"
@@ -352,6 +356,86 @@ inline void store_u8x4(__m128 v, std::uint8_t* out) {
 }
 #endif
 
+#if defined(__x86_64__) && defined(__GNUC__)
+// details() and sensor_noises() eight pixels at a time (AVX2, on the AVX2 path of
+// sim::World::use_avx2()): the same lane-wise operations as the SSE2 passes above, with the
+// native 32-bit multiply; the tails go through the SSE2 / scalar passes.
+#pragma GCC push_options
+#pragma GCC target("avx2")
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"  // the helpers below are inlined, never an ABI edge
+inline __m256i hash_finalise8(__m256i h) {
+  h = _mm256_xor_si256(h, _mm256_srli_epi32(h, 16));
+  h = _mm256_mullo_epi32(h, _mm256_set1_epi32(static_cast<int>(0x7feb352du)));
+  h = _mm256_xor_si256(h, _mm256_srli_epi32(h, 15));
+  h = _mm256_mullo_epi32(h, _mm256_set1_epi32(static_cast<int>(0x846ca68bu)));
+  return _mm256_xor_si256(h, _mm256_srli_epi32(h, 16));
+}
+inline __m256i floor_int8(__m256 v) {  // sim::floor_int4
+  const __m256i i = _mm256_cvttps_epi32(v);
+  return _mm256_add_epi32(i,
+                          _mm256_castps_si256(_mm256_cmp_ps(v, _mm256_cvtepi32_ps(i), _CMP_LT_OS)));
+}
+inline __m256 value_noise8(__m256 x, __m256 y, std::uint32_t seed) {  // value_noise4
+  const __m256i ix = floor_int8(x), iy = floor_int8(y);
+  const __m256 three = _mm256_set1_ps(3.f), two = _mm256_set1_ps(2.f);
+  __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix)),
+         fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
+  fx = _mm256_mul_ps(_mm256_mul_ps(fx, fx), _mm256_sub_ps(three, _mm256_mul_ps(two, fx)));
+  fy = _mm256_mul_ps(_mm256_mul_ps(fy, fy), _mm256_sub_ps(three, _mm256_mul_ps(two, fy)));
+  const __m256i kx = _mm256_set1_epi32(static_cast<int>(sim::kHashX));
+  const __m256i ky = _mm256_set1_epi32(static_cast<int>(sim::kHashY));
+  const __m256i hx0 = _mm256_mullo_epi32(ix, kx), hx1 = _mm256_add_epi32(hx0, kx);
+  const __m256i hy0 = _mm256_mullo_epi32(iy, ky), hy1 = _mm256_add_epi32(hy0, ky);
+  const __m256i hs = _mm256_set1_epi32(static_cast<int>(seed * sim::kHashSeed));
+  const __m256 scale = _mm256_set1_ps(1.0f / 16777216.0f);
+  auto corner = [&](__m256i a, __m256i b) {
+    const __m256i h = hash_finalise8(_mm256_xor_si256(_mm256_xor_si256(a, b), hs));
+    return _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_srli_epi32(h, 8)), scale);
+  };
+  const __m256 v00 = corner(hx0, hy0), v10 = corner(hx1, hy0);
+  const __m256 v01 = corner(hx0, hy1), v11 = corner(hx1, hy1);
+  const __m256 a = _mm256_add_ps(v00, _mm256_mul_ps(_mm256_sub_ps(v10, v00), fx));
+  const __m256 b = _mm256_add_ps(v01, _mm256_mul_ps(_mm256_sub_ps(v11, v01), fx));
+  return _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), fy));
+}
+// The first n - n % 8 of details(); returns how many were done.
+int details8(const float* x, const float* y, const float* z, int n, std::uint32_t seed,
+             float* out) {
+  const __m256 c60 = _mm256_set1_ps(60.f), c37 = _mm256_set1_ps(37.f), c41 = _mm256_set1_ps(41.f);
+  int k = 0;
+  for (; k + 8 <= n; k += 8) {
+    const __m256 vx = _mm256_loadu_ps(x + k), vy = _mm256_loadu_ps(y + k);
+    const __m256 vz = _mm256_loadu_ps(z + k);
+    const __m256 nx = _mm256_add_ps(_mm256_mul_ps(vx, c60), _mm256_mul_ps(vz, c37));
+    const __m256 ny = _mm256_sub_ps(_mm256_mul_ps(vy, c60), _mm256_mul_ps(vz, c41));
+    const __m256 v = value_noise8(nx, ny, seed);
+    _mm256_storeu_ps(out + k,
+                     _mm256_add_ps(_mm256_set1_ps(0.78f), _mm256_mul_ps(_mm256_set1_ps(0.44f), v)));
+  }
+  return k;
+}
+// The first n - n % 8 of sensor_noises(); returns how many were done.
+int sensor_noises8(int u0, int v, int n, std::uint32_t seed, float amplitude, float* out) {
+  const __m256i base = _mm256_set1_epi32(
+      static_cast<int>(static_cast<std::uint32_t>(v) * sim::kHashY ^ seed * sim::kHashSeed));
+  const __m256i kx = _mm256_set1_epi32(static_cast<int>(sim::kHashX));
+  const __m256 amp = _mm256_set1_ps(amplitude), s = _mm256_set1_ps(2.0f / 255.0f);
+  const __m256 one = _mm256_set1_ps(1.f);
+  int k = 0;
+  for (; k + 8 <= n; k += 8) {
+    const __m256i u =
+        _mm256_add_epi32(_mm256_set1_epi32(u0 + k), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+    const __m256i h = hash_finalise8(_mm256_xor_si256(_mm256_mullo_epi32(u, kx), base));
+    const __m256 f = _mm256_cvtepi32_ps(_mm256_srli_epi32(h, 24));
+    _mm256_storeu_ps(out + k, _mm256_mul_ps(amp, _mm256_sub_ps(_mm256_mul_ps(f, s), one)));
+  }
+  return k;
+}
+#pragma GCC diagnostic pop
+#pragma GCC pop_options
+#endif
+
 // World directions of the n pixels whose (x/z, y/z) camera rays are interleaved in ray.
 inline void ray_directions(const CameraPose& cp, const float* ray, int n, float* dx, float* dy,
                            float* dz) {
@@ -379,8 +463,13 @@ inline void ray_directions(const CameraPose& cp, const float* ray, int n, float*
 
 // detail() at the n points (x, y, z)[k].
 inline void details(const float* x, const float* y, const float* z, int n, std::uint32_t seed,
-                    float* out) {
+                    float* out, bool avx2) {
   int k = 0;
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (avx2) k = details8(x, y, z, n, seed, out);
+#else
+  (void)avx2;
+#endif
 #if defined(__SSE2__)
   const __m128 c60 = _mm_set1_ps(60.f), c37 = _mm_set1_ps(37.f), c41 = _mm_set1_ps(41.f);
   for (; k + 4 <= n; k += 4) {
@@ -401,8 +490,14 @@ inline void details(const float* x, const float* y, const float* z, int n, std::
 }
 
 // sensor_noise() of pixels (u0 + k, v), k < n.
-inline void sensor_noises(int u0, int v, int n, std::uint32_t seed, float amplitude, float* out) {
+inline void sensor_noises(int u0, int v, int n, std::uint32_t seed, float amplitude, float* out,
+                          bool avx2) {
   int k = 0;
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (avx2) k = sensor_noises8(u0, v, n, seed, amplitude, out);
+#else
+  (void)avx2;
+#endif
 #if defined(__SSE2__)
   const __m128i base = _mm_set1_epi32(
       static_cast<int>(static_cast<std::uint32_t>(v) * sim::kHashY ^ seed * sim::kHashSeed));
@@ -474,6 +569,7 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
       static_cast<std::uint32_t>(sim::mix64(scenario_.seed ^ (seq + 1)));
   const float noise_amp = static_cast<float>(scenario_.image_noise);
   const sim::World& w = *world_;
+  const bool avx2 = sim::World::use_avx2();
 
   for (int cam = 0; cam < 3; ++cam) {
     const CameraPose& cp = cams[cam];
@@ -562,8 +658,8 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
           }
         }
         float d[kPacket], noise[kPacket];
-        details(hx, hy, hz, n, tex_seed, d);
-        sensor_noises(u0, v, n, nseed, noise_amp, noise);
+        details(hx, hy, hz, n, tex_seed, d, avx2);
+        sensor_noises(u0, v, n, nseed, noise_amp, noise, avx2);
         if (cam == 2) {
           std::uint8_t* bgr = rgb_row + 3 * u0;
           compose(colour[2], d, is_hit, noise, n, bgr + 0, 3);  // BGR

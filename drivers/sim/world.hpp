@@ -48,9 +48,10 @@ class World {
   // z_top[k]; hits[k] and is_hit[k] (0 / 1) receive what cast() would return, bit for bit. The
   // per-ray set-up of the short march runs four rays at a time (SSE2, same float operations).
   static constexpr int kPacket = 64;
-  // The packet march runs eight lanes with AVX2 where the CPU has it (checked once at run time),
-  // else four with SSE2; both give the same bits. set_march_width(4) forces the SSE2 path (for
-  // tests comparing the two), set_march_width(0) restores the default. Process-wide.
+  // The packet set-up and march (and the renderer's texture and sensor-noise passes) run eight
+  // lanes with AVX2 where the CPU has it (checked once at run time), else four with SSE2; both
+  // give the same bits. set_march_width(4) forces the SSE2 paths (for tests comparing the two),
+  // set_march_width(0) restores the default. Process-wide.
   static void set_march_width(int lanes);
   static bool use_avx2();
   void cast_packet(const float o[3], const float* dx, const float* dy, const float* dz,
