@@ -231,10 +231,15 @@ inline std::int64_t bit_mask(std::uint64_t word, std::uint64_t pos) {  // bit se
 #else
 template <typename T>
 inline T pick(std::uint64_t word, std::uint64_t pos, T if_set, T if_clear) {
-  const auto mask = static_cast<std::uintptr_t>(0) - ((word >> pos) & 1);
-  const auto a = reinterpret_cast<std::uintptr_t>(if_clear),
-             b = reinterpret_cast<std::uintptr_t>(if_set);
-  return reinterpret_cast<T>(a ^ ((a ^ b) & mask));
+  if constexpr (std::is_pointer_v<T>) {
+    const std::uintptr_t mask = std::uintptr_t{0} - ((word >> pos) & 1);
+    const auto a = reinterpret_cast<std::uintptr_t>(if_clear);
+    const auto b = reinterpret_cast<std::uintptr_t>(if_set);
+    return reinterpret_cast<T>(a ^ ((a ^ b) & mask));
+  } else {
+    const T mask = T{0} - static_cast<T>((word >> pos) & 1);
+    return if_clear ^ ((if_clear ^ if_set) & mask);
+  }
 }
 inline std::int64_t bit_mask(std::uint64_t word, std::uint64_t pos) {
   return -static_cast<std::int64_t>((word >> pos) & 1);
