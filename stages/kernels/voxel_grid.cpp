@@ -595,6 +595,9 @@ bool VoxelGrid::run_hashed(const PointCloud& in, PointCloud& out) {
   RowBlock* above = &row_blocks_[1];
   std::fill(above->key, above->key + width, kNoKey);
   std::fill(cur->key, cur->key + width, kNoKey);
+  // (Read, though not used, by the point loop's selects wherever the row above had no point.)
+  std::fill(above->voxel, above->voxel + width, 0u);
+  std::fill(cur->voxel, cur->voxel + width, 0u);
   const float* xs = in.x.data();
   const float* ys = in.y.data();
   const float* zs = in.z.data();
