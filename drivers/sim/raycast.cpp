@@ -10,8 +10,10 @@
 // short march's set-up runs four rays at a time with SSE2 (setup_short4), and the march itself
 // four lanes at a time (march_stream), a lane taking the packet's next ray as soon as its own
 // ends (hit, miss or kShortCells cells), so the lanes stay busy however unequal the rays'
-// lengths. Each lane does the scalar code's float operations in the same order (std::min(a, b)
-// is _mm_min_ps(b, a), and so on), so a packet's hits are bit-identical to cast()'s.
+// lengths. Where the CPU has AVX2 (use_avx2(), checked once at run time) the set-up and the
+// march run eight lanes (setup_short8, march_stream8), else four with SSE2. Each lane does the
+// scalar code's float operations in the same order (std::min(a, b) is _mm_min_ps(b, a), and so
+// on; no FMA), so a packet's hits are bit-identical to cast()'s on either path.
 #include <algorithm>
 #include <cstring>
 
