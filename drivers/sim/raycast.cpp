@@ -17,17 +17,17 @@
 #include <algorithm>
 #include <cstring>
 
+#include "sse2_lanes.hpp"
+#include "world.hpp"
+
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
-#if defined(__x86_64__) && defined(__GNUC__)
+#if ALIGHT_SIM_AVX2
 #include <immintrin.h>
 
 #include <atomic>
 #endif
-
-#include "sse2_lanes.hpp"
-#include "world.hpp"
 
 namespace alight::drivers::sim {
 namespace {
@@ -612,7 +612,7 @@ void World::march_stream(const float o[3], float gx, float gy, const float* dx, 
 #endif
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
+#if ALIGHT_SIM_AVX2
 // march_stream with eight lanes (AVX2), chosen at run time (use_avx2()): the same per-lane
 // operations (no FMA: the target adds AVX2 only, and drivers/ builds with -ffp-contract=off),
 // so both widths give the same bits. The compares keep SSE's ordered predicates (false on NaN).
@@ -941,7 +941,7 @@ void World::cast_packet(const float o[3], const float* dx, const float* dy, cons
   const float gx = (ox - x0f_) * inv_cell_, gy = (oy - y0f_) * inv_cell_;
   ShortRays r;
   int k = 0;
-#if defined(__x86_64__) && defined(__GNUC__)
+#if ALIGHT_SIM_AVX2
   const bool avx2 = use_avx2();
   if (avx2)
     for (; k + 8 <= n; k += 8) setup_short8(gx, gy, oz, dx, dy, dz, z_top, &r, k);
@@ -954,7 +954,7 @@ void World::cast_packet(const float o[3], const float* dx, const float* dy, cons
   int queued = 0;
   for (k = 0; k < n; ++k)
     if (r.mode[k] == 1) queue[queued++] = k;
-#if defined(__x86_64__) && defined(__GNUC__)
+#if ALIGHT_SIM_AVX2
   if (avx2)
     march_stream8(o, gx, gy, dx, dy, dz, &r, queue, queued, hits);
   else

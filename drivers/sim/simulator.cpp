@@ -13,16 +13,16 @@
 #include <cstring>
 #include <opencv2/core.hpp>
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#endif
-
 #include "noise.hpp"
 #include "sse2_lanes.hpp"
 #include "world.hpp"
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+#if ALIGHT_SIM_AVX2
+#include <immintrin.h>
+#endif
 
 namespace alight::drivers {
 namespace {
@@ -356,7 +356,7 @@ inline void store_u8x4(__m128 v, std::uint8_t* out) {
 }
 #endif
 
-#if defined(__x86_64__) && defined(__GNUC__)
+#if ALIGHT_SIM_AVX2
 // details() and sensor_noises() eight pixels at a time (AVX2, on the AVX2 path of
 // sim::World::use_avx2()): the same lane-wise operations as the SSE2 passes above, with the
 // native 32-bit multiply; the tails go through the SSE2 / scalar passes.
@@ -465,7 +465,7 @@ inline void ray_directions(const CameraPose& cp, const float* ray, int n, float*
 inline void details(const float* x, const float* y, const float* z, int n, std::uint32_t seed,
                     float* out, bool avx2) {
   int k = 0;
-#if defined(__x86_64__) && defined(__GNUC__)
+#if ALIGHT_SIM_AVX2
   if (avx2) k = details8(x, y, z, n, seed, out);
 #else
   (void)avx2;
@@ -493,7 +493,7 @@ inline void details(const float* x, const float* y, const float* z, int n, std::
 inline void sensor_noises(int u0, int v, int n, std::uint32_t seed, float amplitude, float* out,
                           bool avx2) {
   int k = 0;
-#if defined(__x86_64__) && defined(__GNUC__)
+#if ALIGHT_SIM_AVX2
   if (avx2) k = sensor_noises8(u0, v, n, seed, amplitude, out);
 #else
   (void)avx2;

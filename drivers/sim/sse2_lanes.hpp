@@ -4,6 +4,15 @@
 // -ffp-contract=off; SSE2 is part of x86-64, so there is no run-time dispatch).
 #pragma once
 
+// The AVX2 paths (eight lanes, chosen at run time by World::use_avx2()) are compiled where GCC's
+// `#pragma GCC target("avx2")` is available; elsewhere (clang, other architectures) only the
+// SSE2 / scalar paths exist, which give the same bits.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define ALIGHT_SIM_AVX2 1
+#else
+#define ALIGHT_SIM_AVX2 0
+#endif
+
 #if defined(__SSE2__)
 #include <emmintrin.h>
 
