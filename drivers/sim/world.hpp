@@ -6,8 +6,9 @@
 // holds the maximum height of each block, and a grid of 8 x 8 blocks the maximum of those,
 // so that rays skip empty space. A grid of 4 x 4 cells bounds the heights under a pixel tile's
 // footprint (tile_top), so that a tile's rays start marching just above what they can hit.
-// cast_packet casts a packet of rays with SSE2 set-up and march (four lanes, each refilled with
-// the packet's next ray when its own ends), bit-identical to cast().
+// cast_packet casts a packet of rays with a SIMD set-up and march (four SSE2 lanes, or eight AVX2
+// lanes where the CPU has them, each refilled with the packet's next ray when its own ends),
+// bit-identical to cast().
 #pragma once
 
 #include <cstdint>
@@ -46,7 +47,8 @@ class World {
             Hit* hit) const;
   // cast() for n <= kPacket rays from one origin: ray k has direction (dx, dy, dz)[k] and bound
   // z_top[k]; hits[k] and is_hit[k] (0 / 1) receive what cast() would return, bit for bit. The
-  // per-ray set-up of the short march runs four rays at a time (SSE2, same float operations).
+  // per-ray set-up and the short march run four (SSE2) or eight (AVX2) rays at a time, with the
+  // same float operations.
   static constexpr int kPacket = 64;
   // The packet set-up and march (and the renderer's texture and sensor-noise passes) run eight
   // lanes with AVX2 where the CPU has it (checked once at run time), else four with SSE2; both
