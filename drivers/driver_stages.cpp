@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <thread>
 
+#include "alight/engine/spin_pause.hpp"
 #include "alight/stages/messages.hpp"
 
 namespace alight::drivers {
@@ -21,9 +22,7 @@ class Backoff {
       : max_nap_(max_nap) {}
   void pause() {
     if (round_ < 64) {
-#if defined(__x86_64__) || defined(__i386__)
-      __builtin_ia32_pause();
-#endif
+      engine::spin_pause();
       ++round_;
     } else if (round_ < 128) {
       std::this_thread::yield();

@@ -103,14 +103,14 @@ Status parse_map_yaml(const std::string& path, MapYaml* m) {
     return Status::ok();
   };
   auto number = [&](const char* key, double* out) -> Status {
-    const YamlValue* v;
+    const YamlValue* v = nullptr;
     ALIGHT_RETURN_IF_ERROR(need(key, &v));
     if (!parse_double(v->text, out))
       return Status::make(StatusCode::kInvalidArgument, "%s:%d: %s: '%s' is not a number",
                           path.c_str(), v->line, key, v->text.c_str());
     return Status::ok();
   };
-  const YamlValue* v;
+  const YamlValue* v = nullptr;
   ALIGHT_RETURN_IF_ERROR(need("image", &v));
   m->image = v->text;
   if (m->image.empty())

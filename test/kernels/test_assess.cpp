@@ -227,7 +227,9 @@ void check_against_reference(const GridMap& grid, Assessor& inc, const Assessor:
   EXPECT_EQ(again.centre, fast.centre);
   std::printf("step %d: %lld candidates, best %s\n", step, static_cast<long long>(candidates),
               fast.found ? "found" : "none");
-  if (step > 30) EXPECT_GT(candidates, 100) << "the sequence should build landable areas";
+  if (step > 30) {
+    EXPECT_GT(candidates, 100) << "the sequence should build landable areas";
+  }
 }
 
 void run_random_sequence(const Assessor::Config& cfg, unsigned seed, bool sparse_frames,

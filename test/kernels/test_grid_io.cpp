@@ -72,7 +72,9 @@ TEST_F(GridIoTest, RoundTripIsExact) {
       ASSERT_EQ(loaded.logodds_q(x, y), grid.logodds_q(x, y)) << x << "," << y;
       const double h0 = grid.height_m(x, y), h1 = loaded.height_m(x, y);
       ASSERT_EQ(std::isnan(h0), std::isnan(h1));
-      if (!std::isnan(h0)) ASSERT_EQ(h0, h1);
+      if (!std::isnan(h0)) {
+        ASSERT_EQ(h0, h1);
+      }
     }
 }
 

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <ctime>
 
+#include "alight/engine/spin_pause.hpp"
 #include "alight/types.hpp"
 
 namespace alight::engine {
@@ -40,7 +41,7 @@ class Notifier {
       const TimeNs end = static_cast<TimeNs>(t0.tv_sec) * kNsPerSec + t0.tv_nsec + spin_ns;
       for (int i = 0;; ++i) {
         if (epoch_.load(std::memory_order_acquire) != seen) return true;
-        __builtin_ia32_pause();
+        spin_pause();
         if ((i & 63) == 63) {
           timespec t;
           clock_gettime(CLOCK_MONOTONIC, &t);

@@ -69,22 +69,14 @@
 #include <type_traits>
 #include <utility>
 
+#include "alight/engine/spin_pause.hpp"
+
 namespace alight::engine {
 
 // 64 bytes on every x86-64 and on the Cortex-A cores of the Jetson boards we target. We do not
 // use std::hardware_destructive_interference_size: GCC warns that its value may change between
 // compiler flags, which would silently change this type's layout (and ABI) between targets.
 inline constexpr std::size_t kCacheLineBytes = 64;
-
-// One spin-wait hint: tells the core it is polling, which lowers the rate at which it asks for
-// a cache line that another core is writing.
-inline void spin_pause() noexcept {
-#if defined(__x86_64__) || defined(__i386__)
-  __builtin_ia32_pause();
-#elif defined(__aarch64__) || defined(__arm__)
-  asm volatile("yield" ::: "memory");
-#endif
-}
 
 template <typename T>
 class SpscQueue {
