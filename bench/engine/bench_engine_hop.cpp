@@ -1,7 +1,7 @@
 // One hop through the engine (source -> stage -> sink, in several thread layouts) and the
 // cost of one trace event.
 //
-//   build/bench/engine/bench_engine_hop --benchmark_repetitions=5 \
+//   build/bench/engine/bench_engine_hop --benchmark_repetitions=5
 //       --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 

@@ -1,6 +1,6 @@
 // PCL-free benchmarks of the point-cloud kernels (medians via --benchmark_repetitions).
 //
-//   build-kernels/bench/kernels/bench_kernels_cloud --benchmark_repetitions=5 \
+//   build-kernels/bench/kernels/bench_kernels_cloud --benchmark_repetitions=5
 //       --benchmark_report_aggregates_only=true
 //
 // Table*: the reference run on table_scene_mug_stereo_textured.pcd (leaf 0.005 m, SOR k=20

@@ -108,7 +108,9 @@ TEST(SimPacket, PacketCastIsBitIdenticalToScalarCast) {
   MarchWidthGuard guard;
   for (const int width : {4, 0}) {
     sim::World::set_march_width(width);
-    if (width == 4) EXPECT_FALSE(sim::World::use_avx2());
+    if (width == 4) {
+      EXPECT_FALSE(sim::World::use_avx2());
+    }
     for (const Scenario& s : {hall, random_scenario(1), random_scenario(4)}) {
       std::size_t hits = 0;
       const std::size_t rays = compare_packets(s, 77, 400, &hits);

@@ -108,7 +108,9 @@ TEST(LandingPipeline, DeterministicReplayFindsASafeSite) {
   EXPECT_EQ(threaded.digest, one_thread.digest);
   std::printf("landing replay digest: 0x%016llx\n",
               static_cast<unsigned long long>(threaded.digest));
-  if (kGoldenDigest != 0) EXPECT_EQ(threaded.digest, kGoldenDigest);
+  if (kGoldenDigest != 0) {
+    EXPECT_EQ(threaded.digest, kGoldenDigest);
+  }
 
   // The map is scored against the simulator's truth, and no chosen cell is falsely safe.
   ASSERT_TRUE(threaded.scored);
