@@ -138,7 +138,8 @@ TEST_P(PclEquivalence, MovingLeastSquaresSamePositions) {
 }
 
 // PCL's plane model with a chosen seed (PCL seeds every model with 12345; RANSAC results vary
-// by a few percent from seed to seed on real stereo noise, so one run is no reference).
+// by a few percent from seed to seed on real stereo noise, so one run is no reference, and the
+// median of 9 runs still wanders by ~2 %: over 101 seeds the two medians agree to 0.2 %).
 class SeededPlaneModel : public pcl::SampleConsensusModelPlane<pcl::PointXYZ> {
  public:
   SeededPlaneModel(const pcl::PointCloud<pcl::PointXYZ>::ConstPtr& cloud, unsigned seed)
@@ -162,7 +163,8 @@ TEST_P(PclEquivalence, RansacSamePlane) {
   // What SACSegmentation does with optimize_coefficients: RANSAC, PCA refinement, reselection.
   const auto cloud = to_pcl(voxel_);
   std::vector<PlaneRun> ref_runs, our_runs;
-  for (unsigned seed = 1; seed <= 9; ++seed) {
+  constexpr unsigned kSeeds = 101;
+  for (unsigned seed = 1; seed <= kSeeds; ++seed) {
     auto model = std::make_shared<SeededPlaneModel>(cloud, seed);
     pcl::RandomSampleConsensus<pcl::PointXYZ> sac(model, 0.005);
     sac.setMaxIterations(1000);
@@ -188,11 +190,12 @@ TEST_P(PclEquivalence, RansacSamePlane) {
   const double angle_deg =
       std::acos(std::min(1.0, std::abs(ref.normal.dot(mine.normal)))) * 180 / M_PI;
   EXPECT_LE(angle_deg, 1.0);
-  // Our runs keep 2-3% more inliers than PCL's on these clouds (a better hypothesis on
-  // average, same refinement); never fewer than PCL's median less 1%, never far above it.
+  // The bar: inlier count within 1 % of PCL's (medians over the seeds).
   const double ratio = double(mine.inliers) / double(ref.inliers);
-  EXPECT_GE(ratio, 0.99) << mine.inliers << " vs " << ref.inliers << " (medians of 9 seeds)";
-  EXPECT_LE(ratio, 1.05) << mine.inliers << " vs " << ref.inliers << " (medians of 9 seeds)";
+  std::printf("RANSAC inliers, medians of %u seeds: PCL %zu, alight %zu (ratio %.4f)\n", kSeeds,
+              ref.inliers, mine.inliers, ratio);
+  EXPECT_GE(ratio, 0.99) << mine.inliers << " vs " << ref.inliers;
+  EXPECT_LE(ratio, 1.01) << mine.inliers << " vs " << ref.inliers;
   for (const PlaneRun& r : our_runs)  // every run finds the same dominant plane
     EXPECT_LE(std::acos(std::min(1.0, std::abs(ref.normal.dot(r.normal)))) * 180 / M_PI, 2.0);
 
