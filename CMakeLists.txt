@@ -9,7 +9,7 @@ option(ALIGHT_WITH_PCL_REFERENCE "Build PCL 1.13 equivalence tests and benchmark
 option(ALIGHT_WITH_LIBCAMERA "Build the libcamera driver" OFF)
 option(ALIGHT_WITH_V4L2 "Build the V4L2 driver" ON)
 # The engine and the point-cloud/map kernels with their tests, without OpenCV, the vision
-# stages, the drivers and the tools: what tools/cross-check.sh builds for aarch64 (Jetson).
+# stages, the drivers and the tools: what `tools/dev cross` builds for aarch64 (Jetson).
 option(ALIGHT_CORE_ONLY "Build only the engine and the kernels (and their tests)" OFF)
 set(ALIGHT_SANITIZE "" CACHE STRING "Sanitizer build: address (ASan+UBSan), thread (TSan) or empty")
 
