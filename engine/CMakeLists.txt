@@ -2,8 +2,9 @@
 # No vision code here.
 alight_library(alight_engine ${CMAKE_CURRENT_SOURCE_DIR} yaml-cpp Threads::Threads)
 
-# Counts heap allocations by replacing the global operator new. Linked into the alight
-# binary and the tests, so a run can prove that process() does not allocate.
+# Counts heap allocations by replacing the C allocator's entry points (forwarding to glibc's)
+# and the global operator new. Linked into the alight binary, the tests and the benchmarks, so
+# a run can prove that process() does not allocate.
 add_library(alight_alloc_counter OBJECT alloc_counter/alloc_counter.cpp)
 target_link_libraries(alight_alloc_counter PUBLIC alight_headers)
 find_package(nlohmann_json 3 REQUIRED)
