@@ -118,7 +118,27 @@ float World::max_height_in_box(float gx0, float gy0, float gx1, float gy1) const
   return m;
 }
 
-float World::tile_top(const float o[3], const float corner_dirs[4][3]) const {
+float World::block_bound_in_box(float gx0, float gy0, float gx1, float gy1, bool* exact) const {
+  const int ncx = nx_ - 1, ncy = ny_ - 1;
+  *exact = true;
+  if (!(gx1 >= 0.f && gy1 >= 0.f && gx0 <= static_cast<float>(ncx) &&
+        gy0 <= static_cast<float>(ncy)))
+    return -1e30f;  // outside the map (or NaN): max_height_in_box's answer
+  const int i0 = std::clamp(floor_int(gx0), 0, ncx - 1),
+            i1 = std::clamp(floor_int(gx1), 0, ncx - 1);
+  const int j0 = std::clamp(floor_int(gy0), 0, ncy - 1),
+            j1 = std::clamp(floor_int(gy1), 0, ncy - 1);
+  const int qi0 = i0 / kQuad, qi1 = i1 / kQuad, qj0 = j0 / kQuad, qj1 = j1 / kQuad;
+  *exact = (qi1 - qi0 + 1) * (qj1 - qj0 + 1) > 64;  // max_height_in_box reads the blocks too
+  float m = -1e30f;
+  for (int bj = j0 / kBlock; bj <= j1 / kBlock; ++bj) {
+    const float* row = &block_max_[static_cast<std::size_t>(bj) * bnx_];
+    for (int bi = i0 / kBlock; bi <= i1 / kBlock; ++bi) m = std::max(m, row[bi]);
+  }
+  return m;
+}
+
+float World::tile_top(const float o[3], const float corner_dirs[4][3], bool grouped) const {
   // Cells of horizontal travel per metre of descent, at most, over the tile's rays.
   float run = 0.f, inv_dz[4];
   for (int k = 0; k < 4; ++k) {
@@ -164,8 +184,21 @@ float World::tile_top(const float o[3], const float corner_dirs[4][3]) const {
 #endif
   };
   corners_at(z_b, px, py);
+  // Slices are tested in groups: the corner positions are monotone in z (each float operation
+  // of corners_at is), so the box of a group's top and bottom corners holds every slice's box,
+  // and when the block maxima over it lie below the group's bottom no slice of the group can
+  // meet the map. A group that may meet it is retried at half the size; a single slice is the
+  // exact test (max_height_in_box over its own box). The slice heights z_b, z_a are computed
+  // one slice at a time, as always, so the answer does not depend on the grouping.
+  constexpr int kMaxGroup = 16;
+  int group = grouped ? kMaxGroup : 1;
   while (z_b > zlo) {
-    const float z_a = std::max(zlo, z_b - slice_m);
+    float z_a = z_b;
+    int slices = 0;
+    while (slices < group && z_a > zlo) {
+      z_a = std::max(zlo, z_a - slice_m);
+      ++slices;
+    }
     float qx[4], qy[4];
     corners_at(z_a, qx, qy);
     float bx0 = kInf, by0 = kInf, bx1 = -kInf, by1 = -kInf;
@@ -176,8 +209,20 @@ float World::tile_top(const float o[3], const float corner_dirs[4][3]) const {
       by1 = std::max(by1, std::max(py[k], qy[k]));
     }
     // One cell of margin covers the rounding of the corner rays against the pixels' own.
-    const float h = max_height_in_box(bx0 - 1.f, by0 - 1.f, bx1 + 1.f, by1 + 1.f);
-    if (h >= z_a) return std::min(h, z_b);  // the first slice where a ray may meet the map
+    // The block maxima bound the quad maxima of the same box from above (and when the box is
+    // large enough for max_height_in_box to read the block grid, they are its answer).
+    const float gx0 = bx0 - 1.f, gy0 = by0 - 1.f, gx1 = bx1 + 1.f, gy1 = by1 + 1.f;
+    bool exact = true;
+    float h = grouped ? block_bound_in_box(gx0, gy0, gx1, gy1, &exact)
+                      : max_height_in_box(gx0, gy0, gx1, gy1);
+    if (h >= z_a) {
+      if (slices > 1) {  // some slice of the group may meet the map: retry with half of it
+        group = slices / 2;
+        continue;
+      }
+      if (!exact) h = max_height_in_box(gx0, gy0, gx1, gy1);
+      if (h >= z_a) return std::min(h, z_b);  // the first slice where a ray may meet the map
+    }
     z_b = z_a;
     std::copy(qx, qx + 4, px);
     std::copy(qy, qy + 4, py);

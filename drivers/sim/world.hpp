@@ -5,7 +5,8 @@
 // bilinear, so planes (floors, ramps) are represented exactly. A coarse grid of 16 x 16 cells
 // holds the maximum height of each block, and a grid of 8 x 8 blocks the maximum of those,
 // so that rays skip empty space. A grid of 4 x 4 cells bounds the heights under a pixel tile's
-// footprint (tile_top), so that a tile's rays start marching just above what they can hit.
+// footprint (tile_top), so that a tile's rays start marching just above what they can hit;
+// tile_top tests its descent slices in groups against the block maxima first.
 // cast_packet casts a packet of rays with a SIMD set-up and march (four SSE2 lanes, or eight AVX2
 // lanes where the CPU has them, each refilled with the packet's next ray when its own ends),
 // bit-identical to cast().
@@ -68,11 +69,16 @@ class World {
   // at or above the slice's bottom gives min(that height, slice top). Below zmin() when no ray
   // can hit; zmax() when a corner does not point down. Exact, not a heuristic: a slice's
   // footprint is the convex hull of the corner rays at its two heights plus a one-cell margin,
-  // and the quad / block maxima bound every bilinear height inside.
-  float tile_top(const float o[3], const float corner_dirs[4][3]) const;
+  // and the quad / block maxima bound every bilinear height inside. The slices are tested in
+  // groups first (one box over up to 16 slices against the block maxima); grouped = false tests
+  // every slice on its own, the reference the grouped test must agree with bit for bit.
+  float tile_top(const float o[3], const float corner_dirs[4][3], bool grouped = true) const;
   // Maximum height of the cells that meet [gx0, gx1] x [gy0, gy1] (grid coordinates: vertex units
   // from x0, y0); below zmin() when the box is outside the map.
   float max_height_in_box(float gx0, float gy0, float gx1, float gy1) const;
+  // The maximum of the blocks that hold the cells max_height_in_box reads: an upper bound on its
+  // answer, and *exact when the box is large enough for max_height_in_box to read the blocks.
+  float block_bound_in_box(float gx0, float gy0, float gx1, float gy1, bool* exact) const;
   float zmin() const { return zmin_; }
   float zmax() const { return zmax_; }
   // Fill the hit's label vertex and its grey (or RGB) colour, for a hit found by cast().

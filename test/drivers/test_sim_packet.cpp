@@ -3,8 +3,10 @@
 // bits, for packet sizes that are and are not multiples of four, for rays along the grid axes,
 // level and rising rays, and for height bounds above, inside and below the map; with the march
 // forced to four SSE2 lanes and with the default (eight AVX2 lanes where the CPU has them).
+// Also the grouped tile bound (World::tile_top) against its slice-by-slice reference.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <string>
 
@@ -118,6 +120,54 @@ TEST(SimPacket, PacketCastIsBitIdenticalToScalarCast) {
       EXPECT_GT(hits, rays / 4) << s.name;  // the comparison covers many hits, not just misses
       EXPECT_LT(hits, rays) << s.name;
     }
+  }
+}
+
+// The grouped tile bound (World::tile_top) against the slice-by-slice one, over random tiles:
+// camera-like cones of four corner rays from steep to grazing, from origins above and inside
+// the map's height range; the bounds must be the same bits (they seed each ray's march).
+TEST(SimPacket, GroupedTileBoundIsBitIdenticalToSliceBySlice) {
+  Scenario outdoor;
+  ASSERT_TRUE(load_scenario(std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/outdoor_field.yaml",
+                            &outdoor)
+                  .is_ok());
+  for (const Scenario& s : {outdoor, random_scenario(1), random_scenario(4)}) {
+    sim::World w;
+    ASSERT_TRUE(w.build(s).is_ok()) << s.name;
+    sim::Rng rng(91);
+    const float x0 = static_cast<float>(w.x0()), y0 = static_cast<float>(w.y0());
+    const float ex = w.cell_m() * static_cast<float>(w.nx() - 1);
+    const float ey = w.cell_m() * static_cast<float>(w.ny() - 1);
+    int inside = 0, misses = 0;
+    constexpr int kTiles = 20000;
+    for (int n = 0; n < kTiles; ++n) {
+      // Origins up to 2 m outside the map and from inside its height range to 5 m above it.
+      const float o[3] = {
+          x0 - 2.f + (ex + 4.f) * static_cast<float>(rng.uniform()),
+          y0 - 2.f + (ey + 4.f) * static_cast<float>(rng.uniform()),
+          w.zmin() + (w.zmax() - w.zmin() + 5.f) * static_cast<float>(rng.uniform())};
+      const float yaw = static_cast<float>(rng.uniform(-3.2, 3.2));
+      const float dz = static_cast<float>(rng.uniform(-1.2, 0.02));       // grazing to steep
+      const float spread = static_cast<float>(rng.uniform(0.002, 0.05));  // tile size
+      float corners[4][3];
+      for (int k = 0; k < 4; ++k) {
+        const float a = yaw + ((k & 1) ? spread : -spread);
+        corners[k][0] = std::cos(a);
+        corners[k][1] = std::sin(a);
+        corners[k][2] = dz + ((k & 2) ? spread : -spread);
+      }
+      const float grouped = w.tile_top(o, corners);
+      const float sliced = w.tile_top(o, corners, false);
+      ASSERT_TRUE(same_bits(grouped, sliced))
+          << s.name << " tile " << n << ": " << grouped << " vs " << sliced;
+      if (sliced < w.zmin())
+        ++misses;
+      else if (sliced < w.zmax())
+        ++inside;
+    }
+    // The comparison covers real bounds inside the height range, not only the trivial answers.
+    EXPECT_GT(inside, kTiles / 10) << s.name;
+    EXPECT_GT(misses, 0) << s.name;
   }
 }
 
