@@ -1,6 +1,7 @@
 // Simulator: trajectory, odometry noise, rig and per-frame rendering (see simulator.hpp).
 // Rows are rendered in packets of World::kPacket pixels: ray directions, casts
-// (World::cast_packet), shading, texture, sensor noise and stores each run over the packet,
+// (World::cast_packet), shading, the far-ground noise of the rays that leave the map, texture,
+// sensor noise and stores each run over the packet,
 // four pixels at a time with SSE2 where that pays, the texture and sensor-noise passes eight at a
 // time with AVX2 where the CPU has it (sim::World::use_avx2(), checked once at run time); every
 // lane performs the scalar expression's float operations in the same order, so the bytes are
@@ -344,6 +345,21 @@ inline __m128 value_noise4(__m128 x, __m128 y, std::uint32_t seed) {
   const __m128 b = _mm_add_ps(v01, _mm_mul_ps(_mm_sub_ps(v11, v01), fx));
   return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), fy));
 }
+// sim::fbm(x[k], y[k], 2, seed) for k < m, four at a time: the far ground of background().
+void far_ground_noises(const float* x, const float* y, int m, std::uint32_t seed, float* out) {
+  int k = 0;
+  for (; k + 4 <= m; k += 4) {
+    const __m128 vx = _mm_loadu_ps(x + k), vy = _mm_loadu_ps(y + k);
+    const __m128 two = _mm_set1_ps(2.f);
+    __m128 sum =
+        _mm_add_ps(_mm_setzero_ps(), _mm_mul_ps(_mm_set1_ps(0.5f), value_noise4(vx, vy, seed)));
+    sum = _mm_add_ps(
+        sum, _mm_mul_ps(_mm_set1_ps(0.25f),
+                        value_noise4(_mm_mul_ps(vx, two), _mm_mul_ps(vy, two), seed + 977u)));
+    _mm_storeu_ps(out + k, _mm_div_ps(sum, _mm_set1_ps(0.5f + 0.25f)));
+  }
+  for (; k < m; ++k) out[k] = sim::fbm(x[k], y[k], 2, seed);
+}
 // to_u8 for four values, stored as four bytes.
 inline void store_u8x4(__m128 v, std::uint8_t* out) {
   const __m128 zero = _mm_setzero_ps(), top = _mm_set1_ps(255.f);
@@ -626,6 +642,10 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
         float colour[3][kPacket], depth[kPacket], hx[kPacket], hy[kPacket], hz[kPacket];
         std::uint8_t cls[kPacket];
         w.shade_packet(hits, is_hit, n, cam == 2);
+#if defined(__SSE2__)
+        float far_x[kPacket], far_y[kPacket];
+        int far_k[kPacket], far_count = 0;
+#endif
         for (int k = 0; k < n; ++k) {
           sim::Hit& hit = hits[k];
           if (is_hit[k]) {
@@ -641,6 +661,17 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
             } else {
               colour[0][k] = hit.grey;
             }
+#if defined(__SSE2__)
+          } else if (dz[k] < 0.f) {
+            // The far ground of background(), its noise four rays at a time below.
+            const float t = -cp.o[2] / dz[k];
+            const float x = cp.o[0] + t * dx[k], y = cp.o[1] + t * dy[k];
+            far_x[far_count] = x * 0.5f;
+            far_y[far_count] = y * 0.5f;
+            far_k[far_count++] = k;
+            depth[k] = t;
+            hx[k] = hy[k] = hz[k] = 0.f;
+#endif
           } else {
             float t = 0.f, grey = 0.f, rgb[3] = {0.f, 0.f, 0.f};
             const SemanticClass c = background(scenario_, cp.o[2], dx[k], dy[k], dz[k], cp.o[0],
@@ -657,6 +688,23 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
             }
           }
         }
+#if defined(__SSE2__)
+        float far_noise[kPacket];
+        far_ground_noises(far_x, far_y, far_count, 93u, far_noise);
+        for (int f = 0; f < far_count; ++f) {  // background()'s far-ground colours
+          const int k = far_k[f];
+          const float nf = far_noise[f];
+          const float rgb[3] = {70.f + 60.f * nf, 85.f + 60.f * nf, 55.f + 40.f * nf};
+          if (cam == 2) {
+            colour[0][k] = rgb[0];
+            colour[1][k] = rgb[1];
+            colour[2][k] = rgb[2];
+            cls[k] = static_cast<std::uint8_t>(SemanticClass::kBackground);
+          } else {
+            colour[0][k] = 0.299f * rgb[0] + 0.587f * rgb[1] + 0.114f * rgb[2];
+          }
+        }
+#endif
         float d[kPacket], noise[kPacket];
         details(hx, hy, hz, n, tex_seed, d, avx2);
         sensor_noises(u0, v, n, nseed, noise_amp, noise, avx2);

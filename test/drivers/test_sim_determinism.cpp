@@ -67,6 +67,38 @@ TEST(SimDeterminism, GoldenHash) {
                                        "renderer change)";
 }
 
+// Golden hash of an outdoor sequence seen through a shallow camera (20 degrees below the
+// horizon), so that many rays leave the map and see the far ground and the sky: the renderer's
+// vectorised far-ground pass must give the bits of the scalar background() it replaced.
+constexpr std::uint64_t kGoldenOutdoorHash = 0xbfbe5ff96bf84158ULL;
+
+TEST(SimDeterminism, OutdoorGoldenHash) {
+  Scenario s = testing::flat_scenario(96, 72);
+  s.seed = 13;
+  s.image_noise = 2.0;
+  s.rig.pitch_deg = 20.0;
+  ObstacleGenerator g;
+  g.count = 8;
+  g.height_range_m = {0.2, 1.5};
+  g.types = {ObstacleType::kBox, ObstacleType::kCylinder};
+  s.generators.push_back(g);
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(s, &sim).is_ok());
+  Frame f;
+  std::uint64_t h = 1469598103934665603ULL;
+  std::size_t far_ground = 0;
+  for (std::size_t i = 0; i < sim->num_frames(); i += sim->num_frames() / 4) {
+    ASSERT_TRUE(sim->render(i, f).is_ok());
+    h = testing::hash_frame(f, h);
+    far_ground += static_cast<std::size_t>(
+        cv::countNonZero(f.labels == static_cast<int>(SemanticClass::kBackground)));
+  }
+  EXPECT_GT(far_ground, 1000u);  // the far-ground pass is exercised
+  EXPECT_EQ(h, kGoldenOutdoorHash) << "new hash: 0x" << std::hex << h
+                                   << " (update kGoldenOutdoorHash only for an intended "
+                                      "renderer change)";
+}
+
 TEST(SimDeterminism, RandomScenariosAreReproducibleAndVaried) {
   const Scenario a = random_scenario(7), b = random_scenario(7), c = random_scenario(8);
   EXPECT_EQ(a.world.size_m, b.world.size_m);
