@@ -1100,10 +1100,16 @@ bool World::cast_hierarchical(float ox, float oy, float oz, float dx, float dy, 
           ay.init(gy, gdy, inv_gdy, ts, j);
           float sa = ts, fa = 0.f;
           bool have_fa = false;
+          // The cell's index steps with i and j; the height at sa is the last cell's zsb
+          // (the same expression of the same sb).
+          const float* const cell_max = cell_max_.data();
+          std::ptrdiff_t cell = static_cast<std::ptrdiff_t>(j) * ncx + i;
+          const std::ptrdiff_t cmax_step_y = static_cast<std::ptrdiff_t>(ay.step) * ncx;
+          float zsa = oz + sa * dz;
           for (;;) {
             const float sb = std::min(std::min(ax.t_next, ay.t_next), tb);
-            const float cmax = cell_max_[static_cast<std::size_t>(j) * ncx + i];
-            const float zsa = oz + sa * dz, zsb = oz + sb * dz;
+            const float cmax = cell_max[cell];
+            const float zsb = oz + sb * dz;
             if (std::min(zsa, zsb) <= cmax) {
               const float* h0 = &h_[static_cast<std::size_t>(j) * nx_ + i];
               const float* h1 = h0 + nx_;
@@ -1136,10 +1142,12 @@ bool World::cast_hierarchical(float ox, float oy, float oz, float dx, float dy, 
             const bool step_x = ax.t_next <= ay.t_next;
             i += step_x ? ax.step : 0;
             j += step_x ? 0 : ay.step;
+            cell += step_x ? static_cast<std::ptrdiff_t>(ax.step) : cmax_step_y;
             ax.t_next += step_x ? ax.t_delta : 0.f;
             ay.t_next += step_x ? 0.f : ay.t_delta;
             if (i < ci0 || i > ci1 || j < cj0 || j > cj1) break;
             sa = sb;
+            zsa = zsb;
           }
         }
         if (tb >= st_b) break;
