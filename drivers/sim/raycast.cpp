@@ -213,8 +213,8 @@ float World::tile_top(const float o[3], const float corner_dirs[4][3], bool grou
     // large enough for max_height_in_box to read the block grid, they are its answer).
     const float gx0 = bx0 - 1.f, gy0 = by0 - 1.f, gx1 = bx1 + 1.f, gy1 = by1 + 1.f;
     bool exact = true;
-    float h = grouped ? block_bound_in_box(gx0, gy0, gx1, gy1, &exact)
-                      : max_height_in_box(gx0, gy0, gx1, gy1);
+    float h = (grouped && slices > 1) ? block_bound_in_box(gx0, gy0, gx1, gy1, &exact)
+                                      : max_height_in_box(gx0, gy0, gx1, gy1);
     if (h >= z_a) {
       if (slices > 1) {  // some slice of the group may meet the map: retry with half of it
         group = slices / 2;
