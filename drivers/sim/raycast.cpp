@@ -78,6 +78,47 @@ struct Axis {
   }
 };
 
+// The state of march_stream's N lanes while they are refilled (N = 4 for SSE2, 8 for AVX2).
+template <int N>
+struct MarchLanes {
+  alignas(4 * N) float dz[N], gdx[N], gdy[N], t1[N], x_delta[N], y_delta[N];
+  alignas(4 * N) float x_next[N], y_next[N], sa[N], fa[N];
+  alignas(4 * N) std::int32_t x_step[N], y_step[N], y_vstep[N];
+  alignas(4 * N) std::int32_t i[N], j[N], vtx[N], have_fa[N], steps[N], active[N];
+};
+
+// Puts the next queued rays (their cast_short state in `r`) into the lanes whose bit in
+// `busy` is clear, and records which ray each lane holds. Plain copies: both widths share it.
+template <int N, typename ShortRays>
+inline void refill_lanes(MarchLanes<N>& L, int busy, const std::int32_t* queue, int queued,
+                         int& next, const float* dz, const ShortRays& r, int nx,
+                         std::int32_t* ray) {
+  for (int l = 0; l < N && next < queued; ++l) {
+    if ((busy >> l) & 1) continue;
+    const int k = queue[next++];
+    L.dz[l] = dz[k];
+    L.gdx[l] = r.gdx[k];
+    L.gdy[l] = r.gdy[k];
+    L.t1[l] = r.t1[k];
+    L.x_delta[l] = r.x_delta[k];
+    L.y_delta[l] = r.y_delta[k];
+    L.x_next[l] = r.x_next[k];
+    L.y_next[l] = r.y_next[k];
+    L.sa[l] = r.t0[k];
+    L.fa[l] = r.fa[k];
+    L.x_step[l] = r.x_step[k];
+    L.y_step[l] = r.y_step[k];
+    L.y_vstep[l] = r.y_step[k] * nx;
+    L.i[l] = r.i[k];
+    L.j[l] = r.j[k];
+    L.vtx[l] = r.j[k] * nx + r.i[k];
+    L.have_fa[l] = r.have_fa[k] != 0 ? -1 : 0;
+    L.steps[l] = r.steps[k];
+    L.active[l] = -1;
+    ray[l] = k;
+  }
+}
+
 }  // namespace
 
 float World::max_height_in_box(float gx0, float gy0, float gx1, float gy1) const {
@@ -467,13 +508,7 @@ void World::march_stream(const float o[3], float gx, float gy, const float* dx, 
   const float oz = o[2];
   const __m128 voz = _mm_set1_ps(oz), vgx = _mm_set1_ps(gx), vgy = _mm_set1_ps(gy);
   // The lanes' state, in memory while lanes are refilled.
-  struct Lanes {
-    alignas(16) float dz[4], gdx[4], gdy[4], t1[4], x_delta[4], y_delta[4];
-    alignas(16) float x_next[4], y_next[4], sa[4], fa[4];
-    alignas(16) std::int32_t x_step[4], y_step[4], y_vstep[4];
-    alignas(16) std::int32_t i[4], j[4], vtx[4], have_fa[4], steps[4], active[4];
-  };
-  Lanes L;
+  MarchLanes<4> L;
   std::memset(&L, 0, sizeof(L));
   alignas(16) std::int32_t ray[4] = {0, 0, 0, 0};
   auto loadf = [](const float* p) { return _mm_load_ps(p); };
@@ -504,30 +539,7 @@ void World::march_stream(const float o[3], float gx, float gy, const float* dx, 
       storei(L.have_fa, _mm_castps_si128(have_fa));
       storei(L.steps, steps);
       storei(L.active, _mm_castps_si128(active));
-      for (int l = 0; l < 4 && next < queued; ++l) {
-        if ((lanes >> l) & 1) continue;
-        const int k = queue[next++];
-        L.dz[l] = dz[k];
-        L.gdx[l] = r->gdx[k];
-        L.gdy[l] = r->gdy[k];
-        L.t1[l] = r->t1[k];
-        L.x_delta[l] = r->x_delta[k];
-        L.y_delta[l] = r->y_delta[k];
-        L.x_next[l] = r->x_next[k];
-        L.y_next[l] = r->y_next[k];
-        L.sa[l] = r->t0[k];
-        L.fa[l] = r->fa[k];
-        L.x_step[l] = r->x_step[k];
-        L.y_step[l] = r->y_step[k];
-        L.y_vstep[l] = r->y_step[k] * nx_;
-        L.i[l] = r->i[k];
-        L.j[l] = r->j[k];
-        L.vtx[l] = r->j[k] * nx_ + r->i[k];
-        L.have_fa[l] = r->have_fa[k] != 0 ? -1 : 0;
-        L.steps[l] = r->steps[k];
-        L.active[l] = -1;
-        ray[l] = k;
-      }
+      refill_lanes(L, lanes, queue, queued, next, dz, *r, nx_, ray);
       vdz = loadf(L.dz);
       gdx = loadf(L.gdx);
       gdy = loadf(L.gdy);
@@ -681,13 +693,7 @@ void World::march_stream8(const float o[3], float gx, float gy, const float* dx,
   };
   const float oz = o[2];
   const __m256 voz = _mm256_set1_ps(oz), vgx = _mm256_set1_ps(gx), vgy = _mm256_set1_ps(gy);
-  struct Lanes {
-    alignas(32) float dz[8], gdx[8], gdy[8], t1[8], x_delta[8], y_delta[8];
-    alignas(32) float x_next[8], y_next[8], sa[8], fa[8];
-    alignas(32) std::int32_t x_step[8], y_step[8], y_vstep[8];
-    alignas(32) std::int32_t i[8], j[8], vtx[8], have_fa[8], steps[8], active[8];
-  };
-  Lanes L;
+  MarchLanes<8> L;
   std::memset(&L, 0, sizeof(L));
   alignas(32) std::int32_t ray[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   auto loadi = [](const std::int32_t* p) {
@@ -716,30 +722,7 @@ void World::march_stream8(const float o[3], float gx, float gy, const float* dx,
       storei(L.have_fa, _mm256_castps_si256(have_fa));
       storei(L.steps, steps);
       storei(L.active, _mm256_castps_si256(active));
-      for (int l = 0; l < 8 && next < queued; ++l) {
-        if ((lanes >> l) & 1) continue;
-        const int k = queue[next++];
-        L.dz[l] = dz[k];
-        L.gdx[l] = r->gdx[k];
-        L.gdy[l] = r->gdy[k];
-        L.t1[l] = r->t1[k];
-        L.x_delta[l] = r->x_delta[k];
-        L.y_delta[l] = r->y_delta[k];
-        L.x_next[l] = r->x_next[k];
-        L.y_next[l] = r->y_next[k];
-        L.sa[l] = r->t0[k];
-        L.fa[l] = r->fa[k];
-        L.x_step[l] = r->x_step[k];
-        L.y_step[l] = r->y_step[k];
-        L.y_vstep[l] = r->y_step[k] * nx_;
-        L.i[l] = r->i[k];
-        L.j[l] = r->j[k];
-        L.vtx[l] = r->j[k] * nx_ + r->i[k];
-        L.have_fa[l] = r->have_fa[k] != 0 ? -1 : 0;
-        L.steps[l] = r->steps[k];
-        L.active[l] = -1;
-        ray[l] = k;
-      }
+      refill_lanes(L, lanes, queue, queued, next, dz, *r, nx_, ray);
       vdz = _mm256_load_ps(L.dz);
       gdx = _mm256_load_ps(L.gdx);
       gdy = _mm256_load_ps(L.gdy);
