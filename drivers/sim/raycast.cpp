@@ -693,18 +693,16 @@ void World::march_stream8(const float o[3], float gx, float gy, const float* dx,
   };
   const float oz = o[2];
   const __m256 voz = _mm256_set1_ps(oz), vgx = _mm256_set1_ps(gx), vgy = _mm256_set1_ps(gy);
-  MarchLanes<8> L;
-  std::memset(&L, 0, sizeof(L));
   alignas(32) std::int32_t ray[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-  auto loadi = [](const std::int32_t* p) {
-    return _mm256_load_si256(reinterpret_cast<const __m256i*>(p));
-  };
+  const __m256i lane_ids = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i lane_bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+  const __m256i vnx = _mm256_set1_epi32(nx_);
   auto storei = [](std::int32_t* p, __m256i v) {
     _mm256_store_si256(reinterpret_cast<__m256i*>(p), v);
   };
   __m256 vdz = zero, gdx = zero, gdy = zero, t1 = zero, x_delta = zero, y_delta = zero;
   __m256 x_next = zero, y_next = zero, sa = zero, fa = zero, have_fa = zero, active = zero;
-  __m256i x_step = izero, y_step = izero, y_vstep = izero, i = izero, j = izero, vtx = izero;
+  __m256i x_step = izero, y_step = izero, i = izero, j = izero;
   __m256i steps = izero;
   const __m256i short_cells = _mm256_set1_epi32(kShortCells);
   const __m256i last_i = _mm256_set1_epi32(ncx - 1), last_j = _mm256_set1_epi32(ncy - 1);
@@ -712,42 +710,54 @@ void World::march_stream8(const float o[3], float gx, float gy, const float* dx,
   for (;;) {
     int lanes = _mm256_movemask_ps(active);
     if (lanes != 0xff && next < queued) {
-      _mm256_store_ps(L.x_next, x_next);
-      _mm256_store_ps(L.y_next, y_next);
-      _mm256_store_ps(L.sa, sa);
-      _mm256_store_ps(L.fa, fa);
-      storei(L.i, i);
-      storei(L.j, j);
-      storei(L.vtx, vtx);
-      storei(L.have_fa, _mm256_castps_si256(have_fa));
-      storei(L.steps, steps);
-      storei(L.active, _mm256_castps_si256(active));
-      refill_lanes(L, lanes, queue, queued, next, dz, *r, nx_, ray);
-      vdz = _mm256_load_ps(L.dz);
-      gdx = _mm256_load_ps(L.gdx);
-      gdy = _mm256_load_ps(L.gdy);
-      t1 = _mm256_load_ps(L.t1);
-      x_delta = _mm256_load_ps(L.x_delta);
-      y_delta = _mm256_load_ps(L.y_delta);
-      x_next = _mm256_load_ps(L.x_next);
-      y_next = _mm256_load_ps(L.y_next);
-      sa = _mm256_load_ps(L.sa);
-      fa = _mm256_load_ps(L.fa);
-      x_step = loadi(L.x_step);
-      y_step = loadi(L.y_step);
-      y_vstep = loadi(L.y_vstep);
-      i = loadi(L.i);
-      j = loadi(L.j);
-      vtx = loadi(L.vtx);
-      have_fa = _mm256_castsi256_ps(loadi(L.have_fa));
-      steps = loadi(L.steps);
-      active = _mm256_castsi256_ps(loadi(L.active));
+      // Put the next rays into the idle lanes, in registers: each field of a new lane is
+      // broadcast and blended into its lane (no round trip through memory, whose scalar
+      // stores and wide reloads stall store forwarding). fa, have_fa and steps start at 0
+      // (the set-up's values), and x_step, y_step are the signs of gdx, gdy (as the set-up
+      // computes them), so those are set for all new lanes at once below.
+      const int idle = ~lanes & 0xff;
+      int fresh = 0;
+      for (int bits = idle; bits != 0 && next < queued; bits &= bits - 1) {
+        const int l = __builtin_ctz(static_cast<unsigned>(bits));
+        const int k = queue[next++];
+        fresh |= 1 << l;
+        const __m256 m = _mm256_castsi256_ps(_mm256_cmpeq_epi32(lane_ids, _mm256_set1_epi32(l)));
+        auto putf = [m](__m256& v, float x) { v = _mm256_blendv_ps(v, _mm256_set1_ps(x), m); };
+        auto puti = [m](__m256i& v, std::int32_t x) {
+          v = _mm256_castps_si256(_mm256_blendv_ps(_mm256_castsi256_ps(v),
+                                                   _mm256_castsi256_ps(_mm256_set1_epi32(x)), m));
+        };
+        putf(vdz, dz[k]);
+        putf(gdx, r->gdx[k]);
+        putf(gdy, r->gdy[k]);
+        putf(t1, r->t1[k]);
+        putf(x_delta, r->x_delta[k]);
+        putf(y_delta, r->y_delta[k]);
+        putf(x_next, r->x_next[k]);
+        putf(y_next, r->y_next[k]);
+        putf(sa, r->t0[k]);
+        puti(i, r->i[k]);
+        puti(j, r->j[k]);
+        ray[l] = k;
+      }
+      const __m256 fresh_mask = _mm256_castsi256_ps(
+          _mm256_cmpgt_epi32(_mm256_and_si256(_mm256_set1_epi32(fresh), lane_bits), izero));
+      fa = _mm256_andnot_ps(fresh_mask, fa);
+      have_fa = _mm256_andnot_ps(fresh_mask, have_fa);
+      steps = _mm256_andnot_si256(_mm256_castps_si256(fresh_mask), steps);
+      active = _mm256_or_ps(active, fresh_mask);
+      // (dir < 0) - (dir > 0) as ints: axis_init8's step (the same for the lanes kept).
+      x_step = _mm256_sub_epi32(_mm256_castps_si256(_mm256_cmp_ps(gdx, zero, _CMP_LT_OS)),
+                                _mm256_castps_si256(_mm256_cmp_ps(gdx, zero, _CMP_GT_OS)));
+      y_step = _mm256_sub_epi32(_mm256_castps_si256(_mm256_cmp_ps(gdy, zero, _CMP_LT_OS)),
+                                _mm256_castps_si256(_mm256_cmp_ps(gdy, zero, _CMP_GT_OS)));
       lanes = _mm256_movemask_ps(active);
     }
     if (lanes == 0) break;
     const __m256 sb = _mm256_min_ps(t1, _mm256_min_ps(y_next, x_next));
     const __m256i live = _mm256_castps_si256(active);
-    const __m256i vertex = _mm256_and_si256(live, vtx);
+    // The vertex j * nx + i (idle lanes: 0); the cell is vertex - j.
+    const __m256i vertex = _mm256_and_si256(live, _mm256_add_epi32(_mm256_mullo_epi32(j, vnx), i));
     alignas(32) std::int32_t vi[8], ci[8];
     storei(vi, vertex);
     storei(ci, _mm256_sub_epi32(vertex, _mm256_and_si256(live, j)));
@@ -826,8 +836,6 @@ void World::march_stream8(const float o[3], float gx, float gy, const float* dx,
     const __m256i dj = _mm256_and_si256(ia, _mm256_andnot_si256(sx, y_step));
     i = _mm256_add_epi32(i, di);
     j = _mm256_add_epi32(j, dj);
-    vtx = _mm256_add_epi32(
-        vtx, _mm256_or_si256(di, _mm256_and_si256(ia, _mm256_andnot_si256(sx, y_vstep))));
     x_next = sel(active, _mm256_add_ps(x_next, _mm256_and_ps(step_x, x_delta)), x_next);
     y_next = sel(active, _mm256_add_ps(y_next, _mm256_andnot_ps(step_x, y_delta)), y_next);
     const __m256i out = _mm256_or_si256(
