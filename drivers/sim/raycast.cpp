@@ -813,13 +813,13 @@ void World::march_stream8(const float o[3], float gx, float gy, const float* dx,
         _mm256_store_ps(hit_fy, hfy);
         storei(hit_i, i);
         storei(hit_j, j);
-        for (int l = 0; l < 8; ++l)
-          if ((hit_bits >> l) & 1) {
-            const int k = ray[l];
-            set_hit(&hits[k], hit_t[l], o[0], o[1], oz, dx[k], dy[k], dz[k], hit_i[l], hit_j[l],
-                    hit_fx[l], hit_fy[l]);
-            r->mode[k] = 3;
-          }
+        for (int bits = hit_bits; bits != 0; bits &= bits - 1) {
+          const int l = __builtin_ctz(static_cast<unsigned>(bits));
+          const int k = ray[l];
+          set_hit(&hits[k], hit_t[l], o[0], o[1], oz, dx[k], dy[k], dz[k], hit_i[l], hit_j[l],
+                  hit_fx[l], hit_fy[l]);
+          r->mode[k] = 3;
+        }
         active = _mm256_andnot_ps(hit, active);
       }
       fa = sel(below, fb, fa);
@@ -849,11 +849,10 @@ void World::march_stream8(const float o[3], float gx, float gy, const float* dx,
         _mm256_and_ps(active, _mm256_castsi256_ps(_mm256_cmpeq_epi32(steps, short_cells)));
     active = _mm256_andnot_ps(gave_up, active);
     const int missed_bits = _mm256_movemask_ps(missed), gave_up_bits = _mm256_movemask_ps(gave_up);
-    if ((missed_bits | gave_up_bits) != 0)
-      for (int l = 0; l < 8; ++l) {
-        if ((missed_bits >> l) & 1) r->mode[ray[l]] = 4;
-        if ((gave_up_bits >> l) & 1) r->mode[ray[l]] = 5;
-      }
+    for (int bits = missed_bits | gave_up_bits; bits != 0; bits &= bits - 1) {
+      const int l = __builtin_ctz(static_cast<unsigned>(bits));
+      r->mode[ray[l]] = ((gave_up_bits >> l) & 1) ? 5 : 4;
+    }
   }
 }
 

@@ -634,7 +634,9 @@ void Simulator::render_at(const Transform& T_W_B, std::uint64_t seq, TimeNs stam
           for (int k = 0; k < n; ++k)
             is_hit[k] = w.cast_reference(cp.o[0], cp.o[1], cp.o[2], dx[k], dy[k], dz[k], &hits[k]);
         } else {
-          for (int k = 0; k < n; ++k) top[k] = tile_tops[(u0 + k) / kTile];
+          // u0 is a multiple of kTile: one bound per kTile rays.
+          for (int k = 0; k < n; k += kTile)
+            std::fill_n(top + k, std::min(kTile, n - k), tile_tops[(u0 + k) / kTile]);
           w.cast_packet(cp.o, dx, dy, dz, top, n, hits, is_hit);
         }
         // Shaded albedo of the hits (colour[c] for channel c: grey, or r, g, b), or the

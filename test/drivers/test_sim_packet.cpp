@@ -107,13 +107,19 @@ TEST(SimPacket, PacketCastIsBitIdenticalToScalarCast) {
       load_scenario(std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/hall_high_density_low.yaml",
                     &hall)
           .is_ok());
+  // The outdoor field's hills: long, grazing marches, many of them past kShortCells cells
+  // (the eight-lane march refills its lanes most there).
+  Scenario outdoor;
+  ASSERT_TRUE(load_scenario(std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/outdoor_field.yaml",
+                            &outdoor)
+                  .is_ok());
   MarchWidthGuard guard;
   for (const int width : {4, 0}) {
     sim::World::set_march_width(width);
     if (width == 4) {
       EXPECT_FALSE(sim::World::use_avx2());
     }
-    for (const Scenario& s : {hall, random_scenario(1), random_scenario(4)}) {
+    for (const Scenario& s : {hall, outdoor, random_scenario(1), random_scenario(4)}) {
       std::size_t hits = 0;
       const std::size_t rays = compare_packets(s, 77, 400, &hits);
       EXPECT_GT(rays, 4000u) << s.name << " width " << width;
