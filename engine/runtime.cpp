@@ -40,6 +40,7 @@ Status Runtime::run(const RunOptions& options, const std::atomic<bool>* external
   if (started_) return Status(StatusCode::kFailedPrecondition, "a Runtime runs a graph once");
   started_ = true;
   options_ = options;
+  alloc_use_rt_heap(options_.rt_heap);
   const bool replay = options_.deterministic || graph_.clock() == ClockKind::kReplay;
   if (replay)
     clock_ = std::make_unique<ReplayClock>();
@@ -361,6 +362,7 @@ void Runtime::call(Node& n, ThreadState& ts, const MsgHeader& header) {
   n.call_id.fetch_add(1, std::memory_order_relaxed);
   n.busy_since_ns.store(t0, std::memory_order_release);
   const std::uint64_t allocs_before = alloc_thread_in_process();
+  const std::uint64_t reuses_before = alloc_thread_reused_in_process();
   alloc_mark_process(true);
   Status s;
   try {
@@ -372,8 +374,10 @@ void Runtime::call(Node& n, ThreadState& ts, const MsgHeader& header) {
   }
   alloc_mark_process(false);
   const TimeNs t1 = monotonic_now_ns();
-  if (warmed_.load(std::memory_order_relaxed))
+  if (warmed_.load(std::memory_order_relaxed)) {
     n.stats.allocs_after_warmup += alloc_thread_in_process() - allocs_before;
+    n.stats.rt_heap_reuses_after_warmup += alloc_thread_reused_in_process() - reuses_before;
+  }
   n.busy_since_ns.store(0, std::memory_order_release);
   if (trace_) trace_emit('E', n.name.c_str(), 0);
   for (auto* in : n.stage->inputs()) in->end_call();
@@ -413,6 +417,7 @@ void Runtime::call(Node& n, ThreadState& ts, const MsgHeader& header) {
         !warmed_.exchange(true)) {
       alloc_mark_total_.store(alloc_total());
       alloc_mark_in_process_.store(alloc_in_process());
+      alloc_mark_reused_.store(alloc_reused_in_process());
     }
   }
   n.progress_seq.store(static_cast<std::int64_t>(header.seq), std::memory_order_release);
@@ -478,6 +483,7 @@ void Runtime::build_summary(TimeNs wall_ns) {
     ns.missed_ticks = n.stats.missed_ticks;
     ns.degraded_calls = n.stats.degraded_calls;
     ns.allocs_after_warmup = n.stats.allocs_after_warmup;
+    ns.rt_heap_reuses_after_warmup = n.stats.rt_heap_reuses_after_warmup;
     ns.stuck_reports = stuck_per_node_[i].load();
     ns.p50_ms = n.stats.latency.percentile(0.50) / 1e6;
     ns.p90_ms = n.stats.latency.percentile(0.90) / 1e6;
@@ -515,7 +521,10 @@ void Runtime::build_summary(TimeNs wall_ns) {
   if (r.alloc_counted && r.warmed_up) {
     r.allocs_after_warmup = alloc_total() - alloc_mark_total_.load();
     r.allocs_in_process_after_warmup = alloc_in_process() - alloc_mark_in_process_.load();
+    r.rt_heap_reuses_after_warmup = alloc_reused_in_process() - alloc_mark_reused_.load();
   }
+  r.rt_heap_on = alloc_rt_heap_on();
+  r.rt_heap_bytes = alloc_rt_heap_bytes();
   r.digest = options_.deterministic ? digest : 0;
   if (trace_) {
     r.trace_events = trace_->events_written();

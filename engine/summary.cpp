@@ -51,6 +51,10 @@ std::string RunSummary::to_table() const {
   else
     os << "heap allocations after warm-up: " << allocs_in_process_after_warmup
        << " inside process(), " << allocs_after_warmup << " in the whole process\n";
+  if (rt_heap_on)
+    os << "real-time heap: " << rt_heap_reuses_after_warmup
+       << " requests inside process() after warm-up served from its free lists, "
+       << (rt_heap_bytes + 1023) / 1024 << " KiB of blocks\n";
   if (deterministic) {
     std::snprintf(line, sizeof(line), "digest: %016llx\n", static_cast<unsigned long long>(digest));
     os << line;
@@ -83,6 +87,7 @@ std::string RunSummary::to_json() const {
     s["stuck_reports"] = n.stuck_reports;
     s["pool_exhausted"] = n.pool_exhausted;
     s["allocs_after_warmup"] = n.allocs_after_warmup;
+    s["rt_heap_reuses_after_warmup"] = n.rt_heap_reuses_after_warmup;
     if (deterministic) {
       char hex[32];
       std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(n.digest));
@@ -115,6 +120,9 @@ std::string RunSummary::to_json() const {
   a["warmed_up"] = warmed_up;
   a["in_process_after_warmup"] = allocs_in_process_after_warmup;
   a["total_after_warmup"] = allocs_after_warmup;
+  a["rt_heap_on"] = rt_heap_on;
+  a["rt_heap_reuses_in_process_after_warmup"] = rt_heap_reuses_after_warmup;
+  a["rt_heap_bytes"] = rt_heap_bytes;
   j["heap_allocations"] = a;
   if (deterministic) {
     char hex[32];

@@ -23,7 +23,8 @@ void on_signal(int) {
 int run_main(int argc, char** argv) {
   std::string graph_path, trace_path, summary_path;
   std::vector<std::string> sets;
-  bool json = false, deterministic = false, single_thread = false, lock_memory = false;
+  bool json = false, deterministic = false, single_thread = false, lock_memory = false,
+       no_rt_heap = false;
   std::int64_t frames = 0;
   double duration_s = 0, idle_spin_us = 0;
   Args a("alight run",
@@ -40,6 +41,10 @@ int run_main(int argc, char** argv) {
   a.flag("--single-thread", "run every stage on one thread (overrides the graph's layout)",
          &single_thread);
   a.flag("--mlock", "lock all memory (mlockall); warns when not permitted", &lock_memory);
+  a.flag("--no-rt-heap",
+         "serve allocations inside process() from glibc instead of the real-time heap "
+         "(then every one is counted)",
+         &no_rt_heap);
   a.option("--idle-spin-us", "US",
            "idle threads spin this long before sleeping (lower latency, more CPU)", &idle_spin_us);
   a.option("--summary-out", "FILE", "also write the JSON summary to FILE", &summary_path);
@@ -68,6 +73,7 @@ int run_main(int argc, char** argv) {
   opt.duration_s = duration_s;
   opt.trace_path = trace_path;
   opt.single_thread = single_thread;
+  opt.rt_heap = !no_rt_heap;
   opt.lock_memory = lock_memory;
   opt.idle_spin_us = idle_spin_us;
   engine::Runtime runtime(*graph);

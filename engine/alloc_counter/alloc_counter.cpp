@@ -7,15 +7,27 @@
 // for exactly this use), so OpenCV's cv::fastMalloc, C libraries and std::allocator are all
 // seen, not only operator new. free() is not counted.
 //
+// The real-time heap: allocations made inside process() are served by RtHeap (rt_heap.hpp), a
+// lock-free pool of size classes that keeps every freed block, so once the first frames have
+// created the blocks that OpenCV's stages ask for every frame, process() no longer reaches
+// glibc. A block taken from a pool free list is a reuse, counted apart (alight_alloc_*_reused);
+// a new block, or any request the pool cannot serve (above 256 MiB, alignment above 64 bytes,
+// the pool off), is counted as an allocation. ALIGHT_RT_HEAP=0 in the environment turns the
+// pool off (then every allocation in process() goes to glibc and is counted, as before).
+//
 // Sanitizer builds (TSan, ASan) keep their own malloc interceptors: there only operator new
-// is counted (ALIGHT_COUNT_MALLOC is 0), as before.
+// is counted (ALIGHT_COUNT_MALLOC is 0), and there is no pool.
+#include <malloc.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <cerrno>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <new>
 
-#include <unistd.h>
+#include "rt_heap.hpp"
 
 #if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
 #define ALIGHT_COUNT_MALLOC 0
@@ -44,8 +56,10 @@ void __libc_free(void* p);
 namespace {
 std::atomic<std::uint64_t> g_total{0};
 std::atomic<std::uint64_t> g_in_process{0};
+std::atomic<std::uint64_t> g_reused_in_process{0};
 thread_local bool t_in_process = false;
 thread_local std::uint64_t t_thread_in_process = 0;
+thread_local std::uint64_t t_thread_reused_in_process = 0;
 
 void count() {
   g_total.fetch_add(1, std::memory_order_relaxed);
@@ -76,34 +90,111 @@ void* allocate_aligned(std::size_t n, std::align_val_t align) {
 }  // namespace
 
 #if ALIGHT_COUNT_MALLOC
+namespace {
+using alight::engine::rt_heap::RtHeap;
+// 87 classes x 256 MiB of address space (22 GiB, MAP_NORESERVE: nothing is backed until used).
+constexpr std::size_t kRtSliceBytes = std::size_t{256} << 20;
+constinit RtHeap g_rt_heap;
+std::atomic<int> g_rt_state{0};       // 0 untried, 1 being set up, 2 on, 3 off
+std::atomic<bool> g_rt_wanted{true};  // alight_alloc_use_rt_heap
+
+RtHeap* rt_heap() {
+  int s = g_rt_state.load(std::memory_order_acquire);
+  if (s == 2) return &g_rt_heap;
+  if (s != 0 || !g_rt_state.compare_exchange_strong(s, 1)) return nullptr;
+  const char* env = std::getenv("ALIGHT_RT_HEAP");  // getenv does not allocate
+  // Where 22 GiB of address space cannot be had (an emulator, a 32-bit-like address space),
+  // smaller slices: the largest pooled block shrinks with them.
+  const bool on =
+      !(env && env[0] == '0') && (g_rt_heap.init(kRtSliceBytes, RtHeap::kMaxClasses) ||
+                                  g_rt_heap.init(kRtSliceBytes / 16, RtHeap::kMaxClasses));
+  g_rt_state.store(on ? 2 : 3, std::memory_order_release);
+  return on ? &g_rt_heap : nullptr;
+}
+
+// Inside process(): a pool block, or nullptr when the caller must fall back to glibc (which
+// the caller counts).
+void* rt_allocate(std::size_t n, std::size_t align) {
+  if (!t_in_process || !g_rt_wanted.load(std::memory_order_relaxed)) return nullptr;
+  RtHeap* h = rt_heap();
+  if (h == nullptr) return nullptr;
+  bool fresh = false;
+  void* p = h->allocate(n, align, &fresh);
+  if (p == nullptr) return nullptr;
+  if (fresh) {
+    count();
+  } else {
+    g_reused_in_process.fetch_add(1, std::memory_order_relaxed);
+    ++t_thread_reused_in_process;
+  }
+  return p;
+}
+}  // namespace
+
 // The C allocator, counted. glibc's manual ("Replacing malloc") asks for malloc, free, calloc
 // and realloc, plus the aligned variants when the program uses them.
 extern "C" {
 void* malloc(std::size_t n) {
+  if (void* p = rt_allocate(n, 16)) return p;
   count();
   return __libc_malloc(n);
 }
 void free(void* p) {
-  __libc_free(p);
+  if (g_rt_heap.owns(p))
+    g_rt_heap.release(p);
+  else
+    __libc_free(p);
 }
 void* calloc(std::size_t count_elements, std::size_t n) {
+  std::size_t bytes = 0;
+  if (t_in_process && !__builtin_mul_overflow(count_elements, n, &bytes)) {
+    if (void* p = rt_allocate(bytes, 16)) return std::memset(p, 0, bytes);
+  }
   count();
   return __libc_calloc(count_elements, n);
 }
 void* realloc(void* p, std::size_t n) {
+  if (p == nullptr) return malloc(n);
+  if (g_rt_heap.owns(p)) {
+    if (n == 0) {  // as glibc: realloc(p, 0) frees p
+      g_rt_heap.release(p);
+      return nullptr;
+    }
+    const std::size_t have = g_rt_heap.block_size(p);
+    if (n <= have) return p;
+    void* q = malloc(n);
+    if (q == nullptr) return nullptr;
+    std::memcpy(q, p, have);
+    g_rt_heap.release(p);
+    return q;
+  }
+  if (n != 0) {
+    if (void* q = rt_allocate(n, 16)) {  // a glibc block grown inside process()
+      const std::size_t have = malloc_usable_size(p);
+      std::memcpy(q, p, have < n ? have : n);
+      __libc_free(p);
+      return q;
+    }
+  }
   count();
   return __libc_realloc(p, n);
 }
 void* memalign(std::size_t align, std::size_t n) {
+  if (void* p = rt_allocate(n, align)) return p;
   count();
   return __libc_memalign(align, n);
 }
 void* aligned_alloc(std::size_t align, std::size_t n) {
+  if (void* p = rt_allocate(n, align)) return p;
   count();
   return __libc_memalign(align, n);
 }
 int posix_memalign(void** out, std::size_t align, std::size_t n) {
   if (align < sizeof(void*) || (align & (align - 1)) != 0) return EINVAL;
+  if (void* p = rt_allocate(n, align)) {
+    *out = p;
+    return 0;
+  }
   count();
   void* p = __libc_memalign(align, n);
   if (!p && n) return ENOMEM;
@@ -134,6 +225,33 @@ void alight_alloc_mark_process(bool inside) {
 }
 std::uint64_t alight_alloc_thread_in_process() {
   return t_thread_in_process;
+}
+std::uint64_t alight_alloc_reused_in_process() {
+  return g_reused_in_process.load(std::memory_order_relaxed);
+}
+std::uint64_t alight_alloc_thread_reused_in_process() {
+  return t_thread_reused_in_process;
+}
+// Bytes of real-time heap blocks created so far (0 when the pool is off or not built).
+std::uint64_t alight_alloc_rt_heap_bytes() {
+#if ALIGHT_COUNT_MALLOC
+  return g_rt_heap.bytes_created();
+#else
+  return 0;
+#endif
+}
+// Whether allocations inside process() are served by the real-time heap.
+bool alight_alloc_rt_heap_on() {
+#if ALIGHT_COUNT_MALLOC
+  return g_rt_wanted.load(std::memory_order_relaxed) && rt_heap() != nullptr;
+#else
+  return false;
+#endif
+}
+void alight_alloc_use_rt_heap([[maybe_unused]] bool on) {
+#if ALIGHT_COUNT_MALLOC
+  g_rt_wanted.store(on, std::memory_order_relaxed);
+#endif
 }
 }
 

@@ -237,20 +237,33 @@ TEST(Runtime, DeterministicModeCountsMissesButIgnoresTheirPolicies) {
 
 // A stage that allocates on every call, to show the allocation check can fail.
 // Allocates once per call, through operator new (a std::vector) or through the C allocator
-// (as OpenCV's cv::fastMalloc and C libraries do).
+// (as OpenCV's cv::fastMalloc and C libraries do), and frees it again; or (kGrowing) keeps
+// every block, as a leaking or growing stage does.
+enum class Allocates { kNo, kOperatorNew, kMalloc, kGrowing };
+
 class AllocatingStage final : public Stage {
  public:
   struct Config {};
-  explicit AllocatingStage(bool c_allocator = false) : c_allocator_(c_allocator) {}
+  explicit AllocatingStage(Allocates how) : how_(how) { kept_.reserve(4096); }
+  ~AllocatingStage() override {
+    for (void* p : kept_) std::free(p);
+  }
   static void declare(ParamTable<Config>&) {}
   Status configure(const Config&) { return Status::ok(); }
   Status process(Context&) override {
     int extra = 0;
-    if (c_allocator_) {
+    if (how_ == Allocates::kMalloc) {
       // Through a volatile pointer, so the compiler cannot drop the malloc/free pair.
       void* volatile p = std::malloc(64);
       extra = p != nullptr ? 0 : 1;
       std::free(p);
+    } else if (how_ == Allocates::kGrowing) {
+      void* p = std::malloc(64);
+      extra = p != nullptr ? 0 : 1;
+      if (kept_.size() < kept_.capacity())
+        kept_.push_back(p);
+      else
+        std::free(p);
     } else {
       std::vector<int> v(16, 1);
       extra = v[3] - 1;
@@ -264,18 +277,17 @@ class AllocatingStage final : public Stage {
   Output<testing::Tick> out{this, "out"};
 
  private:
-  bool c_allocator_;
+  Allocates how_;
+  std::vector<void*> kept_;
 };
 
-enum class Allocates { kNo, kOperatorNew, kMalloc };
-
-RunSummary run_for_allocations(Allocates allocate) {
+RunSummary run_for_allocations(Allocates allocate, bool rt_heap) {
   GraphSpec spec;
   auto src = std::make_unique<CounterSource>();
   EXPECT_TRUE(src->configure({3000, 1.0}).is_ok());
   spec.add_node("src", std::move(src));
   if (allocate != Allocates::kNo)
-    spec.add_node("work", std::make_unique<AllocatingStage>(allocate == Allocates::kMalloc));
+    spec.add_node("work", std::make_unique<AllocatingStage>(allocate));
   else
     spec.add_node("work", std::make_unique<BusyStage>());
   spec.add_node("sink", std::make_unique<SeqCheckSink>());
@@ -286,12 +298,27 @@ RunSummary run_for_allocations(Allocates allocate) {
   Runtime rt(*g);
   RunOptions o = quiet();
   o.warmup_frames = 100;
+  o.rt_heap = rt_heap;
   EXPECT_TRUE(rt.run(o).is_ok());
   return rt.summary();
 }
 
+const NodeSummary& node_named(const RunSummary& r, const std::string& name) {
+  for (const auto& n : r.nodes)
+    if (n.name == name) return n;
+  ADD_FAILURE() << "no node " << name;
+  return r.nodes.front();
+}
+
+constexpr bool kSanitizerBuild =
+#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
+    true;
+#else
+    false;
+#endif
+
 TEST(Runtime, ZeroHeapAllocationsInSteadyState) {
-  const RunSummary r = run_for_allocations(Allocates::kNo);
+  const RunSummary r = run_for_allocations(Allocates::kNo, false);
   ASSERT_TRUE(r.alloc_counted);
   ASSERT_TRUE(r.warmed_up);
   EXPECT_EQ(r.allocs_in_process_after_warmup, 0u);
@@ -299,21 +326,46 @@ TEST(Runtime, ZeroHeapAllocationsInSteadyState) {
 }
 
 TEST(Runtime, AllocationCheckCatchesAnAllocatingStage) {
-  const RunSummary r = run_for_allocations(Allocates::kOperatorNew);
+  const RunSummary r = run_for_allocations(Allocates::kOperatorNew, false);
   ASSERT_TRUE(r.warmed_up);
   EXPECT_GE(r.allocs_in_process_after_warmup, 2800u);
+  EXPECT_GE(node_named(r, "work").allocs_after_warmup, 2800u);
+  EXPECT_FALSE(r.rt_heap_on);
 }
 
 // OpenCV and C libraries allocate with malloc, not operator new: the counter must see those
 // too. Sanitizer builds keep their own malloc and count operator new only.
 TEST(Runtime, AllocationCheckSeesTheCAllocator) {
-#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
-  GTEST_SKIP() << "sanitizer build: the C allocator belongs to the sanitizer";
-#else
-  const RunSummary r = run_for_allocations(Allocates::kMalloc);
+  if (kSanitizerBuild) GTEST_SKIP() << "sanitizer build: the C allocator belongs to the sanitizer";
+  const RunSummary r = run_for_allocations(Allocates::kMalloc, false);
   ASSERT_TRUE(r.warmed_up);
   EXPECT_GE(r.allocs_in_process_after_warmup, 2800u);
-#endif
+}
+
+// With the real-time heap (the default), a stage that frees what it allocates gets the same
+// block back every call: no heap allocation after warm-up, and each request is counted as a
+// reuse, per stage and for the run.
+TEST(Runtime, RealTimeHeapServesRepeatingAllocationsWithoutTheHeap) {
+  if (kSanitizerBuild) GTEST_SKIP() << "sanitizer build: no real-time heap";
+  for (Allocates how : {Allocates::kMalloc, Allocates::kOperatorNew}) {
+    const RunSummary r = run_for_allocations(how, true);
+    ASSERT_TRUE(r.warmed_up);
+    EXPECT_TRUE(r.rt_heap_on);
+    EXPECT_EQ(r.allocs_in_process_after_warmup, 0u);
+    EXPECT_EQ(node_named(r, "work").allocs_after_warmup, 0u);
+    EXPECT_GE(node_named(r, "work").rt_heap_reuses_after_warmup, 2800u);
+    EXPECT_GE(r.rt_heap_reuses_after_warmup, 2800u);
+    EXPECT_GT(r.rt_heap_bytes, 0u);
+  }
+}
+
+// The heap does not hide a stage that keeps what it allocates: each new block is counted.
+TEST(Runtime, AllocationCheckCatchesAGrowingStageDespiteTheRealTimeHeap) {
+  if (kSanitizerBuild) GTEST_SKIP() << "sanitizer build: the C allocator belongs to the sanitizer";
+  const RunSummary r = run_for_allocations(Allocates::kGrowing, true);
+  ASSERT_TRUE(r.warmed_up);
+  EXPECT_GE(r.allocs_in_process_after_warmup, 2800u);
+  EXPECT_GE(node_named(r, "work").allocs_after_warmup, 2800u);
 }
 
 TEST(Runtime, TraceIsValidJsonWithPairedEvents) {

@@ -98,7 +98,8 @@ struct NodeStats {
   std::uint64_t skipped = 0;       // inputs dropped by on_miss: skip_next
   std::uint64_t missed_ticks = 0;  // sources: ticks that came and went while busy
   std::uint64_t degraded_calls = 0;
-  std::uint64_t allocs_after_warmup = 0;  // heap allocations inside process()
+  std::uint64_t allocs_after_warmup = 0;          // heap allocations inside process()
+  std::uint64_t rt_heap_reuses_after_warmup = 0;  // blocks reused from the real-time heap
   LatencyHistogram latency;
   LatencyHistogram end_to_end;  // sinks: source emission to the end of this call
   Status first_error;

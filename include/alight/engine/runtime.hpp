@@ -34,6 +34,7 @@ struct RunOptions {
   std::string trace_path;           // empty = tracing off
   std::int64_t warmup_frames = 10;  // allocation counting starts once a sink saw this frame
   bool lock_memory = false;         // mlockall(MCL_CURRENT | MCL_FUTURE)
+  bool rt_heap = true;              // allocations inside process() go to the real-time heap
   bool single_thread = false;       // run every node on one thread (overrides thread groups)
   double watchdog_factor = 10.0;    // a call longer than factor x deadline is reported as stuck
   bool quiet = false;               // no warnings on stderr
@@ -44,7 +45,8 @@ struct RunOptions {
 struct NodeSummary {
   std::string name, type, thread;
   std::uint64_t calls = 0, failures = 0, deadline_misses = 0, skipped = 0, missed_ticks = 0,
-                degraded_calls = 0, stuck_reports = 0, pool_exhausted = 0, allocs_after_warmup = 0;
+                degraded_calls = 0, stuck_reports = 0, pool_exhausted = 0, allocs_after_warmup = 0,
+                rt_heap_reuses_after_warmup = 0;
   std::uint64_t digest = 0;  // deterministic mode: of everything this stage published
   double p50_ms = 0, p90_ms = 0, p99_ms = 0, max_ms = 0, mean_ms = 0, deadline_ms = 0;
   std::string first_error;
@@ -71,7 +73,12 @@ struct RunSummary {
   bool warmed_up = false;                            // a sink reached warmup_frames
   std::uint64_t allocs_after_warmup = 0;             // whole process
   std::uint64_t allocs_in_process_after_warmup = 0;  // inside stages' process()
-  std::uint64_t digest = 0;                          // deterministic mode only
+  // Allocations inside process() that the real-time heap served from its free lists (not
+  // heap allocations: no glibc call, no lock), and the bytes its blocks hold.
+  bool rt_heap_on = false;
+  std::uint64_t rt_heap_reuses_after_warmup = 0;
+  std::uint64_t rt_heap_bytes = 0;
+  std::uint64_t digest = 0;  // deterministic mode only
   std::uint64_t trace_events = 0, trace_dropped = 0;
   std::string trace_path;
   std::vector<std::string> warnings;
@@ -124,6 +131,7 @@ class Runtime {
   std::atomic<bool> warmed_{false};
   std::atomic<std::uint64_t> alloc_mark_total_{0};
   std::atomic<std::uint64_t> alloc_mark_in_process_{0};
+  std::atomic<std::uint64_t> alloc_mark_reused_{0};
   std::atomic<std::uint64_t> stuck_reports_{0};
   std::vector<std::atomic<std::uint64_t>> stuck_per_node_;
   std::atomic<std::uint64_t> frames_{0};
