@@ -81,12 +81,14 @@ TEST(SpscQueue, CapacityAboveTwoToThe31IsRejected) {
   EXPECT_THROW(SpscQueue<char>((std::size_t{1} << 31) + 1), std::length_error);
 }
 
-TEST(SpscQueue, IndicesAndSlotsAreOnSeparateCacheLines) {
+TEST(SpscQueue, IndicesAndLinesAreOnSeparateCacheLines) {
   SpscQueue<char> queue(4);
   EXPECT_EQ(alignof(SpscQueue<char>), kCacheLineBytes);
   EXPECT_EQ(reinterpret_cast<std::uintptr_t>(&queue) % kCacheLineBytes, 0u);
   ASSERT_TRUE(queue.try_push('a'));
-  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(queue.front()) % kCacheLineBytes, 0u);
+  // The first element follows its line's counter; the line itself starts a cache line.
+  const auto first = reinterpret_cast<std::uintptr_t>(queue.front());
+  EXPECT_EQ((first - SpscQueue<char>::line_header_bytes()) % kCacheLineBytes, 0u);
 }
 
 TEST(SpscQueue, EmptyQueueHasNoFront) {
@@ -147,16 +149,58 @@ TEST(SpscQueue, WrapsAroundManyTimesKeepingFifoOrder) {
   EXPECT_GT(next_in, 1000);
 }
 
-TEST(SpscQueue, SlotIsTheElementPlusAFourByteTurn) {
-  EXPECT_EQ(SpscQueue<int>::slot_bytes(), 8u);
-  EXPECT_EQ(SpscQueue<char>::slot_bytes(), 8u);
-  EXPECT_EQ(SpscQueue<std::uint64_t>::slot_bytes(), 16u);
+struct ThirtyTwoBytes {
+  std::uint64_t fields[4];
+};
+
+TEST(SpscQueue, LineHoldsACounterAndAsManyElementsAsFit) {
+  // One 4-byte counter (or one alignof(T)) and then (64 - that) / sizeof(T) elements.
+  EXPECT_EQ(SpscQueue<int>::slots_per_line(), 15u);
+  EXPECT_EQ(SpscQueue<char>::slots_per_line(), 60u);
+  EXPECT_EQ(SpscQueue<std::uint64_t>::slots_per_line(), 7u);
+  EXPECT_EQ(SpscQueue<Tracked>::slots_per_line(), 3u);
+  EXPECT_EQ(SpscQueue<int>::line_bytes(), kCacheLineBytes);
+  EXPECT_EQ(SpscQueue<Tracked>::line_bytes(), kCacheLineBytes);
+  EXPECT_EQ(SpscQueue<int>::line_header_bytes(), 4u);
+  EXPECT_EQ(SpscQueue<std::uint64_t>::line_header_bytes(), 8u);
+  // Fewer than two fit: one element and its counter make a line (the per-slot design).
+  EXPECT_EQ(SpscQueue<ThirtyTwoBytes>::slots_per_line(), 1u);
+  EXPECT_EQ(SpscQueue<ThirtyTwoBytes>::line_bytes(), 40u);
 }
 
-TEST(SpscQueue, ReleaseBatchIsOneCacheLineOfSlotsAtMostAQuarterOfTheRing) {
-  EXPECT_EQ(SpscQueue<int>(1024).release_batch(), kCacheLineBytes / SpscQueue<int>::slot_bytes());
-  EXPECT_EQ(SpscQueue<int>(1024).release_batch(), 8u);
-  EXPECT_EQ(SpscQueue<char>(4096).release_batch(), 8u);
+TEST(SpscQueue, LineCountLeavesOneLineOfSlack) {
+  // (N + K - 2) / K + 1 lines: enough that the producer never writes into the line the consumer
+  // is in one lap ahead (see the header's "Design").
+  EXPECT_EQ(SpscQueue<int>(1024).line_count(), 70u);  // 1037 / 15 + 1
+  EXPECT_EQ(SpscQueue<int>(65536).line_count(), 4370u);
+  EXPECT_EQ(SpscQueue<int>(16).line_count(), 2u);
+  EXPECT_EQ(SpscQueue<int>(1).line_count(), 1u);
+  EXPECT_EQ(SpscQueue<ThirtyTwoBytes>(1024).line_count(), 1024u);
+}
+
+TEST(SpscQueue, ConsecutiveElementsShareALine) {
+  SpscQueue<int> queue(64);
+  const std::size_t per_line = SpscQueue<int>::slots_per_line();
+  for (int i = 0; i < static_cast<int>(2 * per_line); ++i) ASSERT_TRUE(queue.try_push(i));
+  std::vector<std::uintptr_t> addresses;
+  for (std::size_t i = 0; i < 2 * per_line; ++i) {
+    ASSERT_NE(queue.front(), nullptr);
+    EXPECT_EQ(*queue.front(), static_cast<int>(i));
+    addresses.push_back(reinterpret_cast<std::uintptr_t>(queue.front()));
+    queue.pop();
+  }
+  const std::uintptr_t line0 = addresses[0] - SpscQueue<int>::line_header_bytes();
+  EXPECT_EQ(line0 % kCacheLineBytes, 0u);
+  for (std::size_t i = 0; i < 2 * per_line; ++i) {
+    const std::uintptr_t line = line0 + (i / per_line) * kCacheLineBytes;
+    EXPECT_EQ(addresses[i], line + SpscQueue<int>::line_header_bytes() + (i % per_line) * 4) << i;
+  }
+}
+
+TEST(SpscQueue, ReleaseBatchIsOneLineOfSlotsAtMostAQuarterOfTheRing) {
+  EXPECT_EQ(SpscQueue<int>(1024).release_batch(), SpscQueue<int>::slots_per_line());
+  EXPECT_EQ(SpscQueue<int>(1024).release_batch(), 15u);
+  EXPECT_EQ(SpscQueue<char>(4096).release_batch(), 60u);
   EXPECT_EQ(SpscQueue<int>(16).release_batch(), 4u);
   EXPECT_EQ(SpscQueue<int>(4).release_batch(), 1u);
   EXPECT_EQ(SpscQueue<int>(1).release_batch(), 1u);
@@ -164,6 +208,59 @@ TEST(SpscQueue, ReleaseBatchIsOneCacheLineOfSlotsAtMostAQuarterOfTheRing) {
     char bytes[2 * kCacheLineBytes];
   };
   EXPECT_EQ(SpscQueue<Wide>(1024).release_batch(), 1u);
+}
+
+// The edge case of the line count: the consumer has used up what it knew of its line at slot
+// i (so its next front() reloads that line's counter), then the producer fills the ring, its
+// last element landing as far ahead as the ring allows. With one line fewer, that element would
+// land in the consumer's line one lap on and overwrite the counter the consumer is about to
+// read (front() would then see an empty queue, or the wrong elements). Every slot offset, many
+// laps, push refused at exactly capacity() in flight.
+template <typename Element>
+void fill_from_every_offset(std::size_t capacity) {
+  SpscQueue<Element> queue(capacity);
+  const std::size_t per_line = SpscQueue<Element>::slots_per_line();
+  std::uint64_t next_in = 0;
+  std::uint64_t next_out = 0;
+  for (std::size_t round = 0; round < 3 * per_line + 5; ++round) {
+    // Move the consumer to slot `round % per_line` of some line (and sometimes a line or two
+    // further), taking everything, so that its window is used up there.
+    const std::size_t target = round % per_line;
+    const std::size_t step =
+        (target + per_line - next_out % per_line) % per_line + (round % 3) * per_line;
+    for (std::size_t i = 0; i < step; ++i) {
+      ASSERT_TRUE(queue.try_push(static_cast<Element>(next_in++)));
+      Element* e = queue.front();
+      ASSERT_NE(e, nullptr);
+      ASSERT_EQ(*e, static_cast<Element>(next_out++));
+      queue.pop();
+    }
+    ASSERT_EQ(next_out % per_line, target);
+    ASSERT_TRUE(queue.empty());
+    // Fill to exactly capacity() elements.
+    for (std::size_t i = 0; i < capacity; ++i) {
+      ASSERT_TRUE(queue.try_push(static_cast<Element>(next_in++))) << capacity << " " << i;
+    }
+    ASSERT_FALSE(queue.try_push(static_cast<Element>(0)));
+    ASSERT_FALSE(queue.empty());
+    for (std::size_t i = 0; i < capacity; ++i) {
+      Element* e = queue.front();
+      ASSERT_NE(e, nullptr) << "capacity " << capacity << " round " << round << " i " << i;
+      ASSERT_EQ(*e, static_cast<Element>(next_out));
+      queue.pop();
+      ++next_out;
+    }
+    ASSERT_TRUE(queue.empty());
+    ASSERT_EQ(queue.front(), nullptr);
+  }
+}
+
+TEST(SpscQueue, DeepRingOfManyLapsNeverCorruptsTheLineTheConsumerIsIn) {
+  for (std::size_t capacity : {1u, 2u, 4u, 8u, 16u, 32u, 64u, 128u, 1024u}) {
+    fill_from_every_offset<int>(capacity);
+    fill_from_every_offset<unsigned char>(capacity);
+    fill_from_every_offset<std::uint64_t>(capacity);
+  }
 }
 
 TEST(SpscQueue, FreedSlotsReachTheProducerWithinOneReleaseBatch) {
