@@ -11,9 +11,11 @@
 // four lanes at a time (march_stream), a lane taking the packet's next ray as soon as its own
 // ends (hit, miss or kShortCells cells), so the lanes stay busy however unequal the rays'
 // lengths. Where the CPU has AVX2 (use_avx2(), checked once at run time) the set-up and the
-// march run eight lanes (setup_short8, march_stream8), else four with SSE2. Each lane does the
-// scalar code's float operations in the same order (std::min(a, b) is _mm_min_ps(b, a), and so
-// on; no FMA), so a packet's hits are bit-identical to cast()'s on either path.
+// march run eight lanes (setup_short8, march_stream8), else four with SSE2; the eight-lane march
+// refills a lane in registers (each field broadcast and blended into it), the four-lane one
+// through memory (MarchLanes). Each lane does the scalar code's float operations in the same
+// order (std::min(a, b) is _mm_min_ps(b, a), and so on; no FMA), so a packet's hits are
+// bit-identical to cast()'s on either path.
 #include <algorithm>
 #include <cstring>
 
@@ -78,7 +80,8 @@ struct Axis {
   }
 };
 
-// The state of march_stream's N lanes while they are refilled (N = 4 for SSE2, 8 for AVX2).
+// The state of march_stream's N lanes while they are refilled (the SSE2 path, N = 4;
+// march_stream8 refills in registers).
 template <int N>
 struct MarchLanes {
   alignas(4 * N) float dz[N], gdx[N], gdy[N], t1[N], x_delta[N], y_delta[N];
@@ -88,7 +91,7 @@ struct MarchLanes {
 };
 
 // Puts the next queued rays (their cast_short state in `r`) into the lanes whose bit in
-// `busy` is clear, and records which ray each lane holds. Plain copies: both widths share it.
+// `busy` is clear, and records which ray each lane holds. Plain copies.
 template <int N, typename ShortRays>
 inline void refill_lanes(MarchLanes<N>& L, int busy, const std::int32_t* queue, int queued,
                          int& next, const float* dz, const ShortRays& r, int nx,
