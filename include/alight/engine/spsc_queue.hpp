@@ -32,8 +32,10 @@
 //               consumer and the producer.
 //   Waiting     a front() or try_pop() that finds the queue empty executes one CPU pause
 //               instruction (tens of ns) before it returns, see "Design".
-//   Measured    2-core EPYC VM (shared), ints, both threads pinned, medians of 5
-//               (docs/benchmarks.md, "Engine queue", per-line publication).
+//   Measured    2-core EPYC VM (shared, load 4-10), ints, both threads pinned, medians of 5
+//               (docs/benchmarks.md, "Engine queue", per-line publication): 130-500 M ints/s
+//               at capacity 1024 and 65536, 2.2-4.7x boost::lockfree::spsc_queue in the same
+//               run; round trip 0.34-0.41 us vs Boost's 0.8-0.97 us.
 //
 // Design (why it is fast):
 //   * Per-line publication. The ring is a sequence of lines; each line carries one 32-bit
@@ -72,8 +74,13 @@
 //   * A consumer that finds its line empty pauses once before returning ("temporal
 //     slipping"): a consumer polling the very line the producer is writing takes that line away
 //     from it on every poll; the pause halves the round trip and costs nothing in throughput.
-//   * The producer's write index is still stored on every push, for size_approx() only; no one
-//     reads it on the fast path, so its line stays in the producer's cache.
+//   * Few stores per push: the element, the counter, and the slot number in the producer's
+//     private line (the position is line start + slot). The shared write index holds only the
+//     producer's line start and is stored once per line; size_approx() adds what that line's
+//     counter says. A store to a line the consumer holds waits in the core's store buffer until
+//     the line comes back; with five stores per push (as first written: also the position and
+//     a write index per push) that buffer held about one line of pushes, and a ring that was
+//     not full ran at 140-160 M ints/s instead of 230-240 (stand-alone harness, alternating).
 //   * The two shared indices, each side's private state and the read-only fields sit on five
 //     separate cache lines.
 //   * For an element too big to share a line (K = 1) this is the per-slot design: each slot
@@ -330,7 +337,10 @@ class SpscQueue {
   // The consumer has used up what it knew of its line: load the line's counter once and take
   // everything it publishes (at most release_batch(), see "Design"). False when the element
   // at the read position is not published yet.
-  bool learn_published() noexcept {
+  // Out of line: it runs once per line or per empty poll, and keeping it out of the pop path
+  // made that path shorter; inlined, the try_pop round trip was 400-490 ns instead of 340-350
+  // (same machine, alternating binaries).
+  [[gnu::noinline]] bool learn_published() noexcept {
     const std::uint32_t slot = consumer_.slot;
     // Acquire pairs with the producer's release: every element it counts is fully built.
     const std::uint32_t counter = consumer_.line->published.load(std::memory_order_acquire);
