@@ -79,8 +79,9 @@
 //     producer's line start and is stored once per line; size_approx() adds what that line's
 //     counter says. A store to a line the consumer holds waits in the core's store buffer until
 //     the line comes back; with five stores per push (as first written: also the position and
-//     a write index per push) that buffer held about one line of pushes, and a ring that was
-//     not full ran at 140-160 M ints/s instead of 230-240 (stand-alone harness, alternating).
+//     a write index per push) that buffer held about one line of pushes (our reading; the VM
+//     has no PMU to confirm it), and a ring that was not full ran at 140-160 M ints/s instead
+//     of 230-240 (stand-alone harness, alternating).
 //   * The two shared indices, each side's private state and the read-only fields sit on five
 //     separate cache lines.
 //   * For an element too big to share a line (K = 1) this is the per-slot design: each slot
