@@ -145,12 +145,7 @@ TEST(RtHeap, TwoThreadStressNeverHandsOutALiveBlockTwice) {
   EXPECT_LE(h.bytes_created(), bound);
 }
 
-constexpr bool kSanitizerBuild =
-#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
-    true;
-#else
-    false;
-#endif
+using alight::engine::kSanitizerBuild;
 
 // Through the replaced C allocator: inside process() (as the engine marks it) the requests go
 // to the process-wide real-time heap, and every entry point keeps its contract.

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "alight/engine/alloc_counter.hpp"
 #include "alight/engine/runtime.hpp"
 #include "alight/engine/testing_stages.hpp"
 
@@ -309,13 +310,6 @@ const NodeSummary& node_named(const RunSummary& r, const std::string& name) {
   ADD_FAILURE() << "no node " << name;
   return r.nodes.front();
 }
-
-constexpr bool kSanitizerBuild =
-#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
-    true;
-#else
-    false;
-#endif
 
 TEST(Runtime, ZeroHeapAllocationsInSteadyState) {
   const RunSummary r = run_for_allocations(Allocates::kNo, false);

@@ -34,6 +34,21 @@ std::uint64_t alight_alloc_rt_heap_bytes() __attribute__((weak));
 
 namespace alight::engine {
 
+// Sanitizer builds keep the sanitizer's own malloc: the counter then sees operator new only, and
+// there is no real-time heap (GCC defines __SANITIZE_*; Clang has __has_feature).
+inline constexpr bool kSanitizerBuild =
+#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
+    true;
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer) || __has_feature(address_sanitizer)
+    true;
+#else
+    false;
+#endif
+#else
+    false;
+#endif
+
 inline bool alloc_counter_available() {
   return alight_alloc_total != nullptr;
 }
