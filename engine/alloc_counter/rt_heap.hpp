@@ -19,6 +19,8 @@
 //            block faults its pages in: that is the warm-up)
 //   memory   the peak number of live blocks of each class, times its size (at most 25 %
 //            above the sizes asked for)
+//   limits   malloc_usable_size() is not replaced: on a pool block it would read glibc
+//            metadata that is not there (neither OpenCV nor libstdc++ calls it)
 #pragma once
 
 #include <sys/mman.h>
