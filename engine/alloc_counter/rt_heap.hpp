@@ -20,7 +20,8 @@
 //   memory   the peak number of live blocks of each class, times its size (at most 25 %
 //            above the sizes asked for)
 //   limits   malloc_usable_size() is not replaced: on a pool block it would read glibc
-//            metadata that is not there (neither OpenCV nor libstdc++ calls it)
+//            metadata that is not there (no library the alight binary links imports it:
+//            nm -D over its ldd list)
 #pragma once
 
 #include <sys/mman.h>
