@@ -7,6 +7,10 @@ if(_driver_srcs)
   target_link_libraries(alight_drivers PUBLIC alight_headers alight_engine alight_kernels yaml-cpp ${OpenCV_LIBS})
   # The simulator promises identical bytes on any x86-64: no fused multiply-add contraction.
   target_compile_options(alight_drivers PRIVATE -ffp-contract=off)
+  # The renderer's hot loops at -O3 (no fast-math, and contraction stays off: the same IEEE
+  # results as at -O2, which the golden hashes check).
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sim/raycast.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/sim/simulator.cpp PROPERTIES COMPILE_OPTIONS -O3)
 else()
   add_library(alight_drivers INTERFACE)
   target_link_libraries(alight_drivers INTERFACE alight_headers alight_engine)
