@@ -1,7 +1,6 @@
 #include "alight/drivers/driver_stages.hpp"
 
 #include <algorithm>
-#include <bit>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -40,13 +39,12 @@ class Backoff {
 };
 constexpr std::chrono::microseconds kHelperMaxNap{1000};
 
-// Capacity of a queue of slot indices that may hold up to `in_flight` of them at once and whose
-// pushes must never fail (the "never full" pushes below drop their result). The consumer
-// releases popped slots to the producer in batches of up to release_batch() = min(15, N / 4)
-// (spsc_queue.hpp), so the producer may see that many fewer free slots than there are: N must
-// be at least in_flight + N / 4, which 2 x in_flight (rounded up to a power of two) is.
-std::size_t slot_queue_capacity(int in_flight) {
-  return std::bit_ceil(2 * static_cast<std::size_t>(in_flight));
+// The slot queues below hold a fixed set of slot indices and their pushes must never fail (the
+// "never full" pushes drop their result): they are sized with capacity_for_in_flight().
+template <typename T>
+std::unique_ptr<engine::SpscQueue<T>> slot_queue(int in_flight) {
+  return std::make_unique<engine::SpscQueue<T>>(
+      engine::SpscQueue<T>::capacity_for_in_flight(static_cast<std::size_t>(in_flight)));
 }
 
 std::shared_ptr<const TruthMap> to_truth(const GroundTruthMap& g) {
@@ -171,8 +169,8 @@ Status ReplaySourceStage::start(engine::StartContext& sc) {
   const int n = static_cast<int>(config_.prefetch);
   pool_.assign(static_cast<std::size_t>(n), Frame{});
   for (Frame& f : pool_) init_frame(f, rig);
-  free_ = std::make_unique<engine::SpscQueue<int>>(slot_queue_capacity(n));
-  decoded_ = std::make_unique<engine::SpscQueue<Decoded>>(slot_queue_capacity(n + 1));
+  free_ = slot_queue<int>(n);
+  decoded_ = slot_queue<Decoded>(n + 1);
   for (int k = 0; k < n; ++k) (void)free_->try_push(k);
   ended_ = false;
   stopping_.store(false, std::memory_order_relaxed);
@@ -269,8 +267,8 @@ Status RecorderStage::start(engine::StartContext& sc) {
   const int n = static_cast<int>(config_.ring);
   ring_.assign(static_cast<std::size_t>(n), RingSlot{});
   for (RingSlot& r : ring_) init_frame(r.frame, *rig);
-  free_ = std::make_unique<engine::SpscQueue<int>>(slot_queue_capacity(n));
-  filled_ = std::make_unique<engine::SpscQueue<int>>(slot_queue_capacity(n + 1));
+  free_ = slot_queue<int>(n);
+  filled_ = slot_queue<int>(n + 1);
   for (int k = 0; k < n; ++k) (void)free_->try_push(k);
   write_error_ = Status::ok();
   writer_thread_ = std::thread([this] { writer_loop(); });

@@ -72,6 +72,26 @@ TEST(SpscQueue, CapacityRoundsUpToPowerOfTwo) {
   EXPECT_EQ(SpscQueue<int>(1024).capacity(), 1024u);
 }
 
+// A hand-off that recycles a fixed set of n items (the drivers' slot queues) must never see a
+// failed push, although the consumer releases its pops in batches: with a queue of exactly n
+// (n = 8: release batch 2) the push after the first pop fails.
+TEST(SpscQueue, CapacityForInFlightNeverRefusesThatMany) {
+  for (std::size_t n : {1u, 2u, 3u, 4u, 7u, 8u, 15u, 16u, 40u, 64u, 100u, 1000u}) {
+    SpscQueue<int> queue(SpscQueue<int>::capacity_for_in_flight(n));
+    for (std::size_t k = 0; k < n; ++k) ASSERT_TRUE(queue.try_push(static_cast<int>(k))) << n;
+    int value = 0;
+    for (std::size_t k = 0; k < 5 * n + 40; ++k) {
+      ASSERT_TRUE(queue.try_pop(value)) << n;
+      ASSERT_TRUE(queue.try_push(value)) << "in flight " << n << ", after " << k << " pops";
+    }
+  }
+  SpscQueue<int> exact(8);
+  for (int k = 0; k < 8; ++k) ASSERT_TRUE(exact.try_push(k));
+  int value = 0;
+  ASSERT_TRUE(exact.try_pop(value));
+  EXPECT_FALSE(exact.try_push(value));  // the pop is not yet visible to the producer
+}
+
 TEST(SpscQueue, AbsurdCapacityIsRejectedAtConstruction) {
   EXPECT_THROW(SpscQueue<std::uint64_t>(SIZE_MAX / 2), std::length_error);
 }

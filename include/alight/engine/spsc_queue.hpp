@@ -292,6 +292,16 @@ class SpscQueue {
   // space in several steps.
   [[nodiscard]] std::size_t release_batch() const noexcept { return shared_.release_batch; }
 
+  // The capacity to ask for so that `in_flight` elements always fit: a push never fails while
+  // at most that many are in the queue, even with up to release_batch() - 1 pops not yet
+  // visible to the producer (see "Visibility"). For hand-offs that recycle a fixed set of
+  // items and must not lose one.
+  static constexpr std::size_t capacity_for_in_flight(std::size_t in_flight) {
+    std::size_t capacity = round_up_capacity(in_flight);
+    while (capacity - (release_batch_for(capacity) - 1) < in_flight) capacity *= 2;
+    return capacity;
+  }
+
   // Lines in the ring (see "Design" for why this many).
   [[nodiscard]] std::size_t line_count() const noexcept {
     return static_cast<std::size_t>(shared_.lines_end - shared_.lines);
