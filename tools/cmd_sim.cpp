@@ -142,14 +142,17 @@ int sim_main(int argc, char** argv) {
   const double fps = indices.size() / std::max(render_s, 1e-9);
   const double safe_fraction = gt.safe.empty() ? 0.0 : double(gt.count_safe()) / gt.safe.size();
   if (progress) std::fputc('\n', stderr);
+  // Clearance within the drone's half-width plus a margin: what a pilot would check first.
+  const drivers::Simulator::Clearance clear = sim->path_clearance(0.5);
   if (json) {
     std::printf(
         "{\"scenario\": \"%s\", \"out\": \"%s\", \"frames\": %zu, \"poses\": %zu, "
         "\"width\": %d, \"height\": %d, \"seconds\": %.3f, \"frames_per_s\": %.2f, "
-        "\"threads\": %d, \"gt_cells\": %zu, \"gt_safe_fraction\": %.4f}\n",
+        "\"threads\": %d, \"gt_cells\": %zu, \"gt_safe_fraction\": %.4f, "
+        "\"min_clearance_m\": %.3f}\n",
         scenario.name.c_str(), out_dir.c_str(), indices.size(), poses,
         sim->calibration().left.width, sim->calibration().left.height, total_s, fps, threads,
-        gt.safe.size(), safe_fraction);
+        gt.safe.size(), safe_fraction, clear.min_m);
   } else {
     std::printf("alight sim: %s -> %s\n", scenario.name.c_str(), out_dir.c_str());
     std::printf("  frames        %zu (of %zu in the flight), %dx%d\n", indices.size(),
@@ -157,6 +160,11 @@ int sim_main(int argc, char** argv) {
     std::printf("  poses         %zu at %.0f Hz\n", poses, scenario.path.pose_rate_hz);
     std::printf("  ground truth  %d x %d cells of %.2f m, %.1f%% safe\n", gt.cols, gt.rows,
                 gt.cell_m, 100.0 * safe_fraction);
+    std::printf(
+        "  clearance     %.2f m at least, within 0.5 m of the path (closest at %.1f, %.1f, "
+        "%.1f m)%s\n",
+        clear.min_m, clear.at_W.x(), clear.at_W.y(), clear.at_W.z(),
+        clear.min_m < 1.0 ? "  WARNING: under 1 m" : "");
     std::printf("  time          %.1f s (%.1f frames/s incl. PNG writing, %d thread%s)\n", total_s,
                 fps, threads, threads == 1 ? "" : "s");
   }

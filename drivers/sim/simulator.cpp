@@ -12,6 +12,7 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <opencv2/core.hpp>
 
 #include "noise.hpp"
@@ -206,6 +207,32 @@ Pose Simulator::true_pose(std::size_t i) const {
 }
 Pose Simulator::odometry_pose(std::size_t i) const {
   return odometry_[frame_pose_index_[i]];
+}
+
+Simulator::Clearance Simulator::path_clearance(double radius_m) const {
+  Clearance c;
+  c.min_m = std::numeric_limits<double>::infinity();
+  const double step = world_->cell_m();
+  const int n = static_cast<int>(std::ceil(radius_m / step));
+  Eigen::Vector3d last = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  for (const Pose& p : truth_) {
+    const Eigen::Vector3d t = p.T_W_B.translation();
+    // Poses 100 Hz apart are ~2 cm apart: sample one per height-map cell of travel.
+    if ((t - last).cwiseAbs().maxCoeff() < step) continue;
+    last = t;
+    double top = -std::numeric_limits<double>::infinity();
+    for (int j = -n; j <= n; ++j)
+      for (int i = -n; i <= n; ++i) {
+        if ((i * i + j * j) * step * step > radius_m * radius_m) continue;
+        top = std::max(
+            top, static_cast<double>(world_->height_bilinear(t.x() + i * step, t.y() + j * step)));
+      }
+    if (t.z() - top < c.min_m) {
+      c.min_m = t.z() - top;
+      c.at_W = t;
+    }
+  }
+  return c;
 }
 
 double Simulator::height_at(double x, double y) const {

@@ -14,8 +14,10 @@ rough:
 obstacles:
   - {type: vehicle, center: [8, 6], yaw_deg: 0}
   - {type: vehicle, center: [14, 6], yaw_deg: 3}
+# Trees stay 1 m below the 4 m survey (they were drawn up to 6 m tall, and the flight passed
+# through two crowns; test ScenarioYaml.ShippedFlightsClearTheWorld).
 generate:
-  - {density_per_m2: 0.01, height_range_m: [2.5, 6], types: [tree], min_gap_m: 1.0}
+  - {density_per_m2: 0.01, height_range_m: [2.5, 3.0], types: [tree], min_gap_m: 1.0}
   - {density_per_m2: 0.02, height_range_m: [0.3, 1.0], types: [bush], min_gap_m: 0.5}
   - {count: 6, height_range_m: [1.6, 1.9], types: [person], min_gap_m: 1.0}
 # A 12 cm stereo baseline (ZED 2 class): at 4 m altitude and 45 degrees a 5 cm one gives

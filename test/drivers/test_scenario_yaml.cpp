@@ -21,6 +21,50 @@ TEST(ScenarioYaml, ShippedScenariosLoad) {
   EXPECT_GE(n, 6);
 }
 
+// A shipped flight must be one a pilot would plan: at least 0.5 m above everything within
+// 0.5 m of the drone (the paper's hall flights pass 0.5 m over their tallest boxes).
+// outdoor_field once flew at 4 m through the crowns of trees up to 6 m tall: its camera saw
+// them nearer than the 64-pixel stereo search reaches, and their points landed on the grass
+// around them. Random worlds (random.yaml, random:SEED) are drawn without regard to the path:
+// they make training images and are not scored, so they are left out.
+TEST(ScenarioYaml, ShippedFlightsClearTheWorld) {
+  const std::filesystem::path dir = std::filesystem::path(ALIGHT_SOURCE_DIR) / "graphs/scenarios";
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    if (e.path().extension() != ".yaml") continue;
+    Scenario s;
+    ASSERT_TRUE(load_scenario(e.path().string(), &s).is_ok()) << e.path();
+    if (s.name.rfind("random_", 0) == 0) continue;  // random_scenario(seed)
+    std::unique_ptr<Simulator> sim;
+    ASSERT_TRUE(Simulator::create(s, &sim).is_ok()) << e.path();
+    const Simulator::Clearance c = sim->path_clearance(0.5);
+    EXPECT_GE(c.min_m, 0.5) << e.path().filename() << ": the path passes " << c.min_m
+                            << " m over the world at (" << c.at_W.x() << ", " << c.at_W.y() << ", "
+                            << c.at_W.z() << ")";
+    ++n;
+  }
+  EXPECT_GE(n, 5);
+}
+
+TEST(SimClearance, MeasuresTheClosestApproachToAnObstacle) {
+  Scenario s;
+  ASSERT_TRUE(parse_scenario(R"(
+name: clearance
+world: {size_m: [10, 6], indoor: false, walls: false, floor_palette: grass}
+obstacles: [{type: box, center: [5, 3], size: [1, 1, 1.5]}]
+path: {type: waypoints, points: [[1, 3, 2], [9, 3, 2]], speed_mps: 2}
+)",
+                             "inline.yaml", &s)
+                  .is_ok());
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(s, &sim).is_ok());
+  const Simulator::Clearance c = sim->path_clearance(0.5);
+  EXPECT_NEAR(c.min_m, 0.5, 0.05);  // 2 m flight over a 1.5 m box
+  EXPECT_NEAR(c.at_W.y(), 3.0, 1e-6);
+  EXPECT_GE(c.at_W.x(), 3.95);  // the first pose within 0.5 m of the box's west face
+  EXPECT_LT(c.at_W.x(), 6.0);
+}
+
 TEST(ScenarioYaml, ParsesTheSchema) {
   Scenario s;
   const Status st = parse_scenario(R"(

@@ -100,6 +100,17 @@ class Simulator {
   // the map for every pixel, no tile bounds, no short march); the images must agree.
   void set_reference_caster(bool on) { reference_caster_ = on; }
 
+  // The flight's closest approach to the world below it: over every true pose, the pose's
+  // height minus the highest terrain or obstacle point within radius_m (horizontally) of it,
+  // sampled on the world's height-map cells. A survey that passes under 1 m over a tree top
+  // is not a flight a pilot would plan (and its camera then sees the crown nearer than the
+  // stereo search range allows), so tools report it and the shipped scenarios are tested.
+  struct Clearance {
+    double min_m = 0.0;
+    Eigen::Vector3d at_W = Eigen::Vector3d::Zero();  // the pose where it occurs
+  };
+  Clearance path_clearance(double radius_m) const;
+
   // Height (m) and class of the world at (x, y); for tests and tools.
   double height_at(double x_m, double y_m) const;
   SemanticClass class_at(double x_m, double y_m) const;
