@@ -15,7 +15,12 @@ nodes:
               hover_start_s: 1, hover_end_s: 1}}
   - {name: segment, stage: segment, params: {mode: model, safe_logit_bias: 1.0},
      deadline_ms: 150, on_miss: continue, core: 1}
-  - {name: disparity, stage: disparity, params: {num_disparities: 64, block_size: 5},
+  # SGBM with 1/49 of OpenCV's suggested smoothness (P1 = 8·bs², P2 = 32·bs²): at 4-7 m its
+  # smoothing moves ground points off their plane and obstacle points onto the grass around
+  # them. The setting was picked among three on two random worlds, not on the scored scenarios
+  # (docs/benchmarks.md, "Stereo smoothing").
+  - {name: disparity, stage: disparity,
+     params: {num_disparities: 64, block_size: 7, p1: 8, p2: 32},
      deadline_ms: 150, core: 0}
   - {name: cloud, stage: cloud, params: {pixel_stride: 2, max_range_m: 7}, deadline_ms: 10,
      thread: geometry}

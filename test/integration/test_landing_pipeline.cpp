@@ -24,7 +24,7 @@ constexpr int kFrames = 24;
 // Update when the pipeline's output changes on purpose: run this test and copy the digest it
 // prints. It pins down every message of the replay (frames, labels, disparity, clouds,
 // evidence, map updates, sites) on x86-64.
-constexpr std::uint64_t kGoldenDigest = 0xae5d3c515e254842ull;
+constexpr std::uint64_t kGoldenDigest = 0x8616aaa6350868bdull;
 
 std::string record_dataset() {
   const std::string dir = ::testing::TempDir() + "/alight_landing_dataset";
