@@ -2,9 +2,14 @@
 // simulator's ground truth (see grid_eval.hpp for the rule).
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <map>
+#include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
+#include "alight/drivers/scenario.hpp"
 #include "alight/drivers/simulator.hpp"
 #include "alight/kernels/grid_eval.hpp"
 #include "alight/kernels/grid_io.hpp"
@@ -99,6 +104,115 @@ int eval_map(int argc, char** argv) {
   return 0;
 }
 
+// `alight eval sites`: judges every patch of a run's sites.csv on the scenario's true surface,
+// as a whole: one plane through the patch's 2 cm height samples, the paper's slope and
+// roughness limits, no obstacle and no unsafe class. The per-cell truth behind the run's
+// false_safe_cells column fits a plane per 0.1 m cell instead, which on bumpy ground can
+// call cells unsafe inside a patch that a drone can land on; this command tells the two
+// apart.
+int eval_sites(int argc, char** argv) {
+  alight::tools::Args a(
+      "alight eval sites SCENARIO SITES.csv [--cell-size-m M] [--json]",
+      "Judges each distinct landing patch in SITES.csv (the map_report stage's sites.csv)\n"
+      "on SCENARIO's true surface: safe iff every 2 cm height sample is of a safe class and\n"
+      "on no obstacle, and the least-squares plane through all of the patch's samples tilts\n"
+      "at most --max-slope-deg and leaves no sample more than --max-roughness-m away.\n"
+      "Prints how many patches pass, and each one that does not.");
+  std::string scenario_path, sites_path;
+  double cell_size_m = 0.1, max_slope_deg = 15.0, max_roughness_m = 0.05;
+  bool json = false;
+  a.positional("SCENARIO", "scenario YAML the run flew (graphs/scenarios/*.yaml)", &scenario_path);
+  a.positional("SITES", "sites.csv written by the run's map_report stage", &sites_path);
+  a.option("--cell-size-m", "M", "grid resolution of the run's map", &cell_size_m);
+  a.option("--max-slope-deg", "DEG", "slope limit of the landing plane", &max_slope_deg);
+  a.option("--max-roughness-m", "M", "roughness limit (largest residual)", &max_roughness_m);
+  a.flag("--json", "print figures as JSON", &json);
+  if (int rc = a.parse(argc, argv); rc >= 0) return rc;
+  alight::drivers::Scenario scenario;
+  if (auto s = alight::drivers::load_scenario(scenario_path, &scenario); !s) {
+    std::fprintf(stderr, "eval sites: %s\n", s.message());
+    return 1;
+  }
+  std::unique_ptr<alight::drivers::Simulator> sim;
+  if (auto s = alight::drivers::Simulator::create(scenario, &sim); !s) {
+    std::fprintf(stderr, "eval sites: %s\n", s.message());
+    return 1;
+  }
+  std::ifstream in(sites_path);
+  if (!in) {
+    std::fprintf(stderr, "eval sites: %s: cannot open\n", sites_path.c_str());
+    return 1;
+  }
+  // Columns of sites.csv (map_stages.cpp): stamp_ns, x_m, y_m, z_m, cost, j_d_m, j_un_m,
+  // patch_min_x, patch_min_y, patch_max_x, patch_max_y, false_safe_cells.
+  std::string line;
+  if (!std::getline(in, line) || line.rfind("stamp_ns,", 0) != 0) {
+    std::fprintf(stderr, "eval sites: %s:1: expected the sites.csv header\n", sites_path.c_str());
+    return 1;
+  }
+  struct Patch {
+    int messages = 0;
+    long long false_safe_cells = -1;  // per-cell truth, as the run counted it
+  };
+  std::map<std::tuple<int, int, int, int>, Patch> patches;
+  int messages = 0;
+  for (int line_no = 2; std::getline(in, line); ++line_no) {
+    if (line.empty()) continue;
+    std::stringstream ss(line);
+    std::vector<std::string> f;
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    int box[4];
+    long long fs = -1;
+    try {
+      if (f.size() < 11) throw std::invalid_argument("columns");
+      for (int k = 0; k < 4; ++k) box[k] = std::stoi(f[7 + k]);
+      if (f.size() > 11 && !f[11].empty()) fs = std::stoll(f[11]);
+    } catch (const std::exception&) {
+      std::fprintf(stderr, "eval sites: %s:%d: expected 12 comma-separated fields\n",
+                   sites_path.c_str(), line_no);
+      return 1;
+    }
+    Patch& p = patches[{box[0], box[1], box[2], box[3]}];
+    ++p.messages;
+    p.false_safe_cells = fs;
+    ++messages;
+  }
+  int unsafe = 0, with_false_safe_cells = 0, unsafe_messages = 0;
+  std::string unsafe_list;
+  for (const auto& [box, p] : patches) {
+    const auto [x0, y0, x1, y1] = box;
+    const alight::drivers::Simulator::PatchVerdict v =
+        sim->judge_patch(x0 * cell_size_m, y0 * cell_size_m, (x1 + 1) * cell_size_m,
+                         (y1 + 1) * cell_size_m, max_slope_deg, max_roughness_m);
+    if (p.false_safe_cells > 0) ++with_false_safe_cells;
+    if (v.safe) continue;
+    ++unsafe;
+    unsafe_messages += p.messages;
+    char buf[256];
+    std::snprintf(buf, sizeof(buf),
+                  "  patch cells [%d, %d] x [%d, %d]: %s, slope %.1f deg, roughness %.2f cm, "
+                  "%d site message%s\n",
+                  x0, x1, y0, y1, v.classes_ok ? "terrain" : "obstacle or unsafe class",
+                  v.slope_deg, 100 * v.roughness_m, p.messages, p.messages == 1 ? "" : "s");
+    unsafe_list += buf;
+  }
+  if (json) {
+    std::printf(
+        "{\"site_messages\": %d, \"patches\": %zu, \"patches_unsafe\": %d, "
+        "\"site_messages_unsafe\": %d, \"patches_with_false_safe_cells\": %d}\n",
+        messages, patches.size(), unsafe, unsafe_messages, with_false_safe_cells);
+  } else {
+    std::printf(
+        "%d site messages, %zu distinct patches: %d unsafe on the true surface (in %d "
+        "messages); %d hold cells the per-cell truth calls unsafe\n",
+        messages, patches.size(), unsafe, unsafe_messages, with_false_safe_cells);
+    std::fputs(unsafe_list.c_str(), stdout);
+  }
+  return 0;
+}
+
 }  // namespace
 
+ALIGHT_COMMAND("eval sites", "judge a run's landing patches on the simulator's true surface",
+               eval_sites);
 ALIGHT_COMMAND("eval map", "score a landing map against the simulator's ground truth", eval_map);

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Runs graphs/landing.yaml on every shipped scenario and prints the map accuracy, the safe
-# precision and the false-safe cells inside chosen patches, one line per scenario.
+# precision, the false-safe cells inside chosen patches (per-cell truth) and the chosen
+# patches that fail the paper's limits as a whole on the true surface (`alight eval sites`),
+# one line per scenario.
 #   tools/eval-landing.sh [--ground-truth-labels] [--json] [SCENARIO.yaml...]
 # Needs a built binary (BUILD_DIR, default build). Each run takes about half a minute. Each
 # scenario's map and sites.csv (OUT_DIR/NAME/) and run summary (OUT_DIR/NAME.json) stay in
@@ -13,7 +15,7 @@ for arg in "$@"; do
   case "$arg" in
     --ground-truth-labels) mode=ground_truth ;;
     --json) json=1 ;;
-    -h|--help) sed -n '2,7p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) echo "eval-landing: unknown option '$arg' (see --help)" >&2; exit 2 ;;
     *) scenarios+=("$arg") ;;
   esac
@@ -28,6 +30,7 @@ for s in "${scenarios[@]}"; do
   [ "$json" = 1 ] || printf '[%d/%d] %s ... ' "$i" "${#scenarios[@]}" "$name" >&2
   "$BUILD_DIR/tools/alight" run graphs/landing.yaml --json --set "driver.scenario=$s" \
     --set "segment.mode=$mode" --set "map_report.out_dir=$out/$name" > "$out/$name.json"
+  "$BUILD_DIR/tools/alight" eval sites "$s" "$out/$name/sites.csv" --json > "$out/$name.sites.json"
   [ "$json" = 1 ] || echo "done" >&2
 done
 python3 - "$out" "$json" "$mode" "${scenarios[@]}" <<'PY'
@@ -39,19 +42,26 @@ for s in scen:
     r = json.load(open(os.path.join(out, name + ".json")))
     m = r.get("reports", {}).get("map_report", {})
     site = r.get("reports", {}).get("assess", {}).get("site")
+    ps = json.load(open(os.path.join(out, name + ".sites.json")))
     rows.append({"scenario": name, "labels": mode, "frames": r["frames"],
                  "accuracy": m.get("accuracy"), "precision_safe": m.get("precision_safe"),
                  "false_safe_in_chosen_patches": m.get("false_safe_in_chosen_patches"),
-                 "evaluated_cells": m.get("evaluated"), "site": site})
+                 "evaluated_cells": m.get("evaluated"), "site": site,
+                 "chosen_patches": ps["patches"], "chosen_patches_unsafe": ps["patches_unsafe"]})
 if as_json:
     print(json.dumps(rows, indent=2))
 else:
-    print(f"{'scenario':34s} {'frames':>6s} {'accuracy':>9s} {'precision':>9s} {'false-safe':>10s}")
+    print(f"{'scenario':34s} {'frames':>6s} {'accuracy':>9s} {'precision':>9s} {'false-safe':>10s}"
+          f" {'unsafe patches':>16s}")
     for r in rows:
+        patches = f"{r['chosen_patches_unsafe']} of {r['chosen_patches']}"
         print(f"{r['scenario']:34s} {r['frames']:6d} {100*r['accuracy']:8.2f}% "
-              f"{100*r['precision_safe']:8.2f}% {r['false_safe_in_chosen_patches']:10d}")
+              f"{100*r['precision_safe']:8.2f}% {r['false_safe_in_chosen_patches']:10d} {patches:>16s}")
     acc = [r["accuracy"] for r in rows]
     print(f"mean accuracy {100*sum(acc)/len(acc):.2f}% over {len(rows)} scenarios "
           f"({mode} labels); worst {100*min(acc):.2f}%")
+    print("false-safe: cells the per-cell truth calls unsafe inside chosen patches (each site")
+    print("message counted); unsafe patches: distinct chosen patches that fail the slope or")
+    print("roughness limit, or hold an obstacle, judged as a whole on the true surface")
     print(f"maps and sites.csv in {out}/<scenario>/, run summaries in {out}/<scenario>.json")
 PY

@@ -26,6 +26,78 @@ std::size_t GroundTruthMap::count_safe() const {
   return static_cast<std::size_t>(std::count(safe.begin(), safe.end(), std::uint8_t{1}));
 }
 
+namespace {
+
+// The truth's test of one block of height-map vertices [i0, i1] × [j0, j1]: every vertex of a
+// safe class and no obstacle, and the least-squares plane through them within the slope and
+// roughness limits.
+struct RegionVerdict {
+  bool safe = false;
+  bool classes_ok = false;
+  double slope_deg = 0.0;
+  double roughness_m = 0.0;
+  std::uint8_t dominant_class = static_cast<std::uint8_t>(SemanticClass::kUnknown);
+};
+
+RegionVerdict judge_region(const sim::World& w, int i0, int i1, int j0, int j1, double tan_max,
+                           double max_roughness_m) {
+  RegionVerdict v;
+  const double c = w.cell_m();
+  bool classes_ok = true;
+  int counts[kNumSemanticClasses] = {};
+  // Least-squares plane z = a x + b y + d over the samples, in centred coordinates.
+  double sxx = 0, sxy = 0, syy = 0, sxz = 0, syz = 0, sz = 0, n = 0, mx = 0, my = 0;
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      mx += i;
+      my += j;
+      n += 1;
+    }
+  mx /= n;
+  my /= n;
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const SemanticClass k = w.cls(i, j);
+      if (static_cast<int>(k) < kNumSemanticClasses) ++counts[static_cast<int>(k)];
+      if (!is_safe_class(k) || w.obstacle(i, j)) classes_ok = false;
+      const double x = (i - mx) * c, y = (j - my) * c, z = w.height(i, j);
+      sxx += x * x;
+      sxy += x * y;
+      syy += y * y;
+      sxz += x * z;
+      syz += y * z;
+      sz += z;
+    }
+  const double det = sxx * syy - sxy * sxy;
+  double a = 0, b = 0;
+  if (det > 1e-18) {
+    a = (sxz * syy - syz * sxy) / det;
+    b = (syz * sxx - sxz * sxy) / det;
+  }
+  const double d = sz / n;
+  double rough = 0;
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const double x = (i - mx) * c, y = (j - my) * c;
+      rough = std::max(rough, std::abs(w.height(i, j) - (a * x + b * y + d)));
+    }
+  v.classes_ok = classes_ok;
+  v.slope_deg = std::atan(std::sqrt(a * a + b * b)) * 180.0 / 3.14159265358979323846;
+  v.roughness_m = rough;
+  v.safe = classes_ok && std::sqrt(a * a + b * b) <= tan_max && rough <= max_roughness_m;
+  v.dominant_class =
+      static_cast<std::uint8_t>(std::max_element(counts, counts + kNumSemanticClasses) - counts);
+  return v;
+}
+
+// Height-map vertex range [k0, k1] whose coordinate lies in [lo, hi), clamped to [0, n).
+void vertex_range(double lo, double hi, double origin, double step, int n, int* k0, int* k1) {
+  *k0 = std::max(0, static_cast<int>(std::ceil((lo - origin) / step - 1e-6)));
+  *k1 = std::min(n - 1, static_cast<int>(std::ceil((hi - origin) / step - 1e-6)) - 1);
+}
+
+}  // namespace
+
 GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg,
                                        double max_roughness_m) const {
   const sim::World& w = *world_;
@@ -47,61 +119,37 @@ GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg,
     const int iy = m.iy0 + m.rows - 1 - r;
     // Height-map vertices whose y lies in [iy * cell, (iy + 1) * cell): cells do not share
     // samples, so an obstacle never spills into its neighbour.
-    const int j0 = std::max(0, static_cast<int>(std::ceil((iy * cell_m - wy0) / c - 1e-6)));
-    const int j1 =
-        std::min(w.ny() - 1, static_cast<int>(std::ceil(((iy + 1) * cell_m - wy0) / c - 1e-6)) - 1);
+    int j0, j1;
+    vertex_range(iy * cell_m, (iy + 1) * cell_m, wy0, c, w.ny(), &j0, &j1);
     for (int col = 0; col < m.cols; ++col) {
       const int ix = m.ix0 + col;
-      const int i0 = std::max(0, static_cast<int>(std::ceil((ix * cell_m - wx0) / c - 1e-6)));
-      const int i1 = std::min(
-          w.nx() - 1, static_cast<int>(std::ceil(((ix + 1) * cell_m - wx0) / c - 1e-6)) - 1);
+      int i0, i1;
+      vertex_range(ix * cell_m, (ix + 1) * cell_m, wx0, c, w.nx(), &i0, &i1);
       if (i1 < i0 || j1 < j0) continue;
-      bool classes_ok = true;
-      int counts[kNumSemanticClasses] = {};
-      // Least-squares plane z = a x + b y + d over the samples, in centred coordinates.
-      double sxx = 0, sxy = 0, syy = 0, sxz = 0, syz = 0, sz = 0, n = 0, mx = 0, my = 0;
-      for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) {
-          mx += i;
-          my += j;
-          n += 1;
-        }
-      mx /= n;
-      my /= n;
-      for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) {
-          const SemanticClass k = w.cls(i, j);
-          if (static_cast<int>(k) < kNumSemanticClasses) ++counts[static_cast<int>(k)];
-          if (!is_safe_class(k) || w.obstacle(i, j)) classes_ok = false;
-          const double x = (i - mx) * c, y = (j - my) * c, z = w.height(i, j);
-          sxx += x * x;
-          sxy += x * y;
-          syy += y * y;
-          sxz += x * z;
-          syz += y * z;
-          sz += z;
-        }
-      const double det = sxx * syy - sxy * sxy;
-      double a = 0, b = 0;
-      if (det > 1e-18) {
-        a = (sxz * syy - syz * sxy) / det;
-        b = (syz * sxx - sxz * sxy) / det;
-      }
-      const double d = sz / n;
-      double rough = 0;
-      for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) {
-          const double x = (i - mx) * c, y = (j - my) * c;
-          rough = std::max(rough, std::abs(w.height(i, j) - (a * x + b * y + d)));
-        }
-      const bool slope_ok = std::sqrt(a * a + b * b) <= tan_max;
+      const RegionVerdict v = judge_region(w, i0, i1, j0, j1, tan_max, max_roughness_m);
       const std::size_t idx = static_cast<std::size_t>(r) * m.cols + col;
-      m.safe[idx] = (classes_ok && slope_ok && rough <= max_roughness_m) ? 1 : 0;
-      m.cls[idx] = static_cast<std::uint8_t>(
-          std::max_element(counts, counts + kNumSemanticClasses) - counts);
+      m.safe[idx] = v.safe ? 1 : 0;
+      m.cls[idx] = v.dominant_class;
     }
   }
   return m;
+}
+
+Simulator::PatchVerdict Simulator::judge_patch(double x0_m, double y0_m, double x1_m, double y1_m,
+                                               double max_slope_deg, double max_roughness_m) const {
+  const sim::World& w = *world_;
+  int i0, i1, j0, j1;
+  vertex_range(x0_m, x1_m, w.x0(), w.cell_m(), w.nx(), &i0, &i1);
+  vertex_range(y0_m, y1_m, w.y0(), w.cell_m(), w.ny(), &j0, &j1);
+  PatchVerdict p;
+  if (i1 < i0 || j1 < j0) return p;  // outside the world: unsafe
+  const RegionVerdict v = judge_region(
+      w, i0, i1, j0, j1, std::tan(max_slope_deg * 3.14159265358979323846 / 180.0), max_roughness_m);
+  p.safe = v.safe;
+  p.classes_ok = v.classes_ok;
+  p.slope_deg = v.slope_deg;
+  p.roughness_m = v.roughness_m;
+  return p;
 }
 
 Status write_ground_truth(const GroundTruthMap& m, const std::string& dir) {

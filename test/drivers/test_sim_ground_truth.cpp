@@ -81,6 +81,37 @@ TEST(SimGroundTruth, HandMadeScenario) {
   EXPECT_FALSE(gt.is_safe_at(12.05, 1.0));
 }
 
+// The whole-patch test that `alight eval sites` applies to chosen landing patches.
+TEST(SimGroundTruth, JudgesAWholePatchWithOnePlane) {
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(hand_made(), &sim).is_ok());
+  const Simulator::PatchVerdict floor = sim->judge_patch(0.3, 5.0, 0.8, 5.5);
+  EXPECT_TRUE(floor.safe);
+  EXPECT_TRUE(floor.classes_ok);
+  EXPECT_NEAR(floor.slope_deg, 0.0, 1e-6);
+  EXPECT_NEAR(floor.roughness_m, 0.0, 1e-6);
+  // A 5 cm box inside the patch: an obstacle, whatever the plane says.
+  const Simulator::PatchVerdict box = sim->judge_patch(1.75, 1.75, 2.25, 2.25);
+  EXPECT_FALSE(box.safe);
+  EXPECT_FALSE(box.classes_ok);
+  EXPECT_FALSE(sim->judge_patch(4.75, 1.25, 5.25, 1.75).safe);  // water
+  // On the 10 deg ramp's slope: safe, and the plane's tilt is the ramp's.
+  const Simulator::PatchVerdict gentle = sim->judge_patch(7.1, 1.25, 7.6, 1.75);
+  EXPECT_TRUE(gentle.safe) << gentle.slope_deg << " deg, " << gentle.roughness_m << " m";
+  EXPECT_NEAR(gentle.slope_deg, 10.0, 0.5);
+  // The same patch judged against a 9 deg limit fails on slope alone.
+  EXPECT_FALSE(sim->judge_patch(7.1, 1.25, 7.6, 1.75, 9.0).safe);
+  // The 25 deg ramp and the 0.4 m bumps fail.
+  const Simulator::PatchVerdict steep = sim->judge_patch(7.6, 4.25, 8.1, 4.75);
+  EXPECT_FALSE(steep.safe);
+  EXPECT_GT(steep.slope_deg, 15.0);
+  const Simulator::PatchVerdict rough = sim->judge_patch(2.75, 4.25, 3.25, 4.75);
+  EXPECT_FALSE(rough.safe);
+  EXPECT_GT(rough.roughness_m, 0.05);
+  // Outside the world: nothing to land on.
+  EXPECT_FALSE(sim->judge_patch(-2.0, -2.0, -1.5, -1.5).safe);
+}
+
 TEST(SimGroundTruth, WallsAreUnsafeAndTheMapRoundTrips) {
   Scenario s = flat_scenario();
   s.world.walls = true;

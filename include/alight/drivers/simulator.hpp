@@ -105,6 +105,20 @@ class Simulator {
   // sampled on the world's height-map cells. A survey that passes under 1 m over a tree top
   // is not a flight a pilot would plan (and its camera then sees the crown nearer than the
   // stereo search range allows), so tools report it and the shipped scenarios are tested.
+  // The truth's test applied to a whole landing patch [x0, x1) × [y0, y1) in W: every
+  // height-map sample of a safe class and no obstacle, and one least-squares plane through all
+  // of them within max_slope_deg and max_roughness_m (the paper's limits for the plane the
+  // drone lands on). The per-cell truth (ground_truth()) fits a plane per 0.1 m cell, so on
+  // bumpy ground it can call cells unsafe inside a patch that passes this test.
+  struct PatchVerdict {
+    bool safe = false;
+    bool classes_ok = false;  // every sample of a safe class, no obstacle
+    double slope_deg = 0.0;
+    double roughness_m = 0.0;  // largest residual from the plane
+  };
+  PatchVerdict judge_patch(double x0_m, double y0_m, double x1_m, double y1_m,
+                           double max_slope_deg = 15.0, double max_roughness_m = 0.05) const;
+
   struct Clearance {
     double min_m = 0.0;
     Eigen::Vector3d at_W = Eigen::Vector3d::Zero();  // the pose where it occurs
