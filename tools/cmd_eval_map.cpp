@@ -112,7 +112,7 @@ int eval_map(int argc, char** argv) {
 // apart.
 int eval_sites(int argc, char** argv) {
   alight::tools::Args a(
-      "alight eval sites SCENARIO SITES.csv [--cell-size-m M] [--json]",
+      "alight eval sites",
       "Judges each distinct landing patch in SITES.csv (the map_report stage's sites.csv)\n"
       "on SCENARIO's true surface: safe iff every 2 cm height sample is of a safe class and\n"
       "on no obstacle, and the least-squares plane through all of the patch's samples tilts\n"
