@@ -100,11 +100,6 @@ class Simulator {
   // the map for every pixel, no tile bounds, no short march); the images must agree.
   void set_reference_caster(bool on) { reference_caster_ = on; }
 
-  // The flight's closest approach to the world below it: over every true pose, the pose's
-  // height minus the highest terrain or obstacle point within radius_m (horizontally) of it,
-  // sampled on the world's height-map cells. A survey that passes under 1 m over a tree top
-  // is not a flight a pilot would plan (and its camera then sees the crown nearer than the
-  // stereo search range allows), so tools report it and the shipped scenarios are tested.
   // The truth's test applied to a whole landing patch [x0, x1) × [y0, y1) in W: every
   // height-map sample of a safe class and no obstacle, and one least-squares plane through all
   // of them within max_slope_deg and max_roughness_m (the paper's limits for the plane the
@@ -119,6 +114,11 @@ class Simulator {
   PatchVerdict judge_patch(double x0_m, double y0_m, double x1_m, double y1_m,
                            double max_slope_deg = 15.0, double max_roughness_m = 0.05) const;
 
+  // The flight's closest approach to the world below it: over every true pose, the pose's
+  // height minus the highest terrain or obstacle point within radius_m (horizontally) of it,
+  // sampled on the world's height-map cells. A survey that passes under 1 m over a tree top
+  // is not a flight a pilot would plan (and its camera then sees the crown nearer than the
+  // stereo search range allows), so tools report it and the shipped scenarios are tested.
   struct Clearance {
     double min_m = 0.0;
     Eigen::Vector3d at_W = Eigen::Vector3d::Zero();  // the pose where it occurs
