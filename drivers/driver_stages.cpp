@@ -47,7 +47,7 @@ std::unique_ptr<engine::SpscQueue<T>> slot_queue(int in_flight) {
       engine::SpscQueue<T>::capacity_for_in_flight(static_cast<std::size_t>(in_flight)));
 }
 
-std::shared_ptr<const TruthMap> to_truth(const GroundTruthMap& g) {
+std::shared_ptr<TruthMap> to_truth(const GroundTruthMap& g) {
   auto t = std::make_shared<TruthMap>();
   t->cell_m = g.cell_m;
   t->ix0 = g.ix0;
@@ -97,7 +97,15 @@ Status SimSourceStage::configure(const Config& c) {
 Status SimSourceStage::start(engine::StartContext& sc) {
   const RigCalibration rig = sim_->calibration();
   sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
-  sc.board().put<TruthMap>(kBoardGroundTruth, to_truth(sim_->ground_truth()));
+  {
+    std::shared_ptr<TruthMap> truth = to_truth(sim_->ground_truth());
+    // The simulator outlives every stop(), where map_report asks this.
+    const Simulator* sim = sim_.get();
+    truth->patch_safe = [sim](double x0, double y0, double x1, double y1) {
+      return sim->judge_patch(x0, y0, x1, y1).safe;
+    };
+    sc.board().put<TruthMap>(kBoardGroundTruth, truth);
+  }
   frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
   count_ = hover_start_frames_ + sim_->num_frames() + hover_end_frames_;
   if (config_.frames > 0 && static_cast<std::size_t>(config_.frames) < count_)

@@ -1,5 +1,6 @@
 #include "alight/stages/map_stages.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -224,6 +225,23 @@ void MapReportStage::score_against_truth(std::vector<std::int64_t>* false_safe) 
       for (int x = b.min_x; x <= b.max_x; ++x) n += t.safe_at_cell(x, y) ? 0 : 1;
     false_safe_in_patch_ += n;
   }
+  // The same patches judged whole on the true surface, each distinct patch once.
+  unsafe_patches_ = distinct_patches_ = -1;
+  if (t.patch_safe) {
+    std::vector<kernels::CellBox> seen;
+    for (const auto& c : chosen_sites_) {
+      const kernels::CellBox& b = c.site.patch;
+      if (std::find(seen.begin(), seen.end(), b) != seen.end()) continue;
+      seen.push_back(b);
+    }
+    distinct_patches_ = static_cast<std::int64_t>(seen.size());
+    unsafe_patches_ = 0;
+    for (const kernels::CellBox& b : seen)
+      unsafe_patches_ += t.patch_safe(b.min_x * t.cell_m, b.min_y * t.cell_m,
+                                      (b.max_x + 1) * t.cell_m, (b.max_y + 1) * t.cell_m)
+                             ? 0
+                             : 1;
+  }
 }
 Status MapReportStage::write_sites_csv(const std::string& path,
                                        const std::vector<std::int64_t>& false_safe) const {
@@ -262,6 +280,9 @@ std::string MapReportStage::report_text() const {
                   static_cast<long long>(score_.unknown), 100 * score_.precision_safe,
                   static_cast<long long>(false_safe_in_patch_), chosen_sites_.size());
     os << buf;
+    if (unsafe_patches_ >= 0)
+      os << "chosen patches judged whole on the true surface (slope, roughness, obstacles): "
+         << unsafe_patches_ << " unsafe of " << distinct_patches_ << " distinct\n";
   }
   return os.str();
 }
@@ -278,6 +299,9 @@ std::string MapReportStage::report_json() const {
        << ", \"unknown\": " << score_.unknown
        << ", \"false_safe_in_chosen_patches\": " << false_safe_in_patch_
        << ", \"chosen_patches\": " << chosen_sites_.size();
+    if (unsafe_patches_ >= 0)
+      os << ", \"distinct_chosen_patches\": " << distinct_patches_
+         << ", \"unsafe_chosen_patches_whole\": " << unsafe_patches_;
   }
   if (!error_.empty()) os << ", \"error\": \"" << error_ << "\"";
   os << "}";

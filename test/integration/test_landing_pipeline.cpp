@@ -3,7 +3,11 @@
 // isolate the geometry from the network.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <fstream>
+#include <sstream>
+#include <vector>
 
 #include <filesystem>
 
@@ -137,6 +141,67 @@ TEST(LandingPipeline, DeterministicReplayFindsASafeSite) {
   std::snprintf(centre, sizeof(centre), ",%.3f,%.3f,", threaded.site.position_W.x(),
                 threaded.site.position_W.y());
   EXPECT_NE(last.find(centre), std::string::npos) << last << " vs " << centre;
+}
+
+}  // namespace
+}  // namespace alight
+
+namespace alight {
+namespace {
+
+// The simulator-driven graph also judges every distinct chosen patch whole on the true
+// surface (TruthMap::patch_safe): its counts must match an independent pass over sites.csv.
+TEST(LandingPipeline, SimulatedFlightJudgesEachChosenPatchWhole) {
+  const std::string scenario_path =
+      std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/hall_high_density_low.yaml";
+  const std::string out_dir = ::testing::TempDir() + "/alight_landing_sim_out";
+  engine::GraphSpec spec;
+  ASSERT_TRUE(
+      engine::load_graph_file(std::string(ALIGHT_SOURCE_DIR) + "/graphs/landing.yaml", &spec)
+          .is_ok());
+  for (const std::string& o :
+       {"driver.scenario=" + scenario_path, std::string("driver.frames=40"),
+        std::string("segment.mode=ground_truth"), "map_report.out_dir=" + out_dir})
+    ASSERT_TRUE(engine::apply_param_override(spec, o).is_ok()) << o;
+  engine::StageRegistry registry;
+  stages::register_builtin_stages(registry);
+  drivers::register_driver_stages(registry);
+  std::unique_ptr<engine::Graph> graph;
+  Status s = engine::Graph::build(std::move(spec), registry, &graph);
+  ASSERT_TRUE(s.is_ok()) << s.message();
+  engine::Runtime rt(*graph);
+  engine::RunOptions o;
+  o.deterministic = true;
+  o.quiet = true;
+  ASSERT_TRUE(rt.run(o).is_ok());
+  auto* report = static_cast<stages::MapReportStage*>(graph->find("map_report")->stage.get());
+  ASSERT_TRUE(report->scored());
+
+  drivers::Scenario scenario;
+  ASSERT_TRUE(drivers::load_scenario(scenario_path, &scenario).is_ok());
+  std::unique_ptr<drivers::Simulator> sim;
+  ASSERT_TRUE(drivers::Simulator::create(scenario, &sim).is_ok());
+  std::ifstream sites(out_dir + "/sites.csv");
+  std::string line;
+  ASSERT_TRUE(std::getline(sites, line));
+  std::vector<std::array<int, 4>> seen;
+  int unsafe = 0;
+  while (std::getline(sites, line)) {
+    std::stringstream ss(line);
+    std::vector<std::string> f;
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    ASSERT_GE(f.size(), 11u) << line;
+    const std::array<int, 4> b = {std::stoi(f[7]), std::stoi(f[8]), std::stoi(f[9]),
+                                  std::stoi(f[10])};
+    if (std::find(seen.begin(), seen.end(), b) != seen.end()) continue;
+    seen.push_back(b);
+    unsafe +=
+        sim->judge_patch(b[0] * 0.1, b[1] * 0.1, (b[2] + 1) * 0.1, (b[3] + 1) * 0.1).safe ? 0 : 1;
+  }
+  ASSERT_GT(seen.size(), 1u);
+  EXPECT_EQ(report->distinct_patches(), static_cast<std::int64_t>(seen.size()));
+  EXPECT_EQ(report->unsafe_patches_judged_whole(), unsafe);
+  EXPECT_EQ(unsafe, 0);  // the hall's chosen patches are all landable
 }
 
 }  // namespace

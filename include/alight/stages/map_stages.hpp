@@ -113,6 +113,8 @@ class MapReportStage final : public engine::Stage, public engine::Reporter {
   bool scored() const { return scored_; }
   const kernels::MapScore& score() const { return score_; }
   std::int64_t false_safe_in_patch() const { return false_safe_in_patch_; }
+  std::int64_t unsafe_patches_judged_whole() const { return unsafe_patches_; }
+  std::int64_t distinct_patches() const { return distinct_patches_; }
 
  private:
   // At stop: the accuracy and the false-safe cells of each chosen site (needs truth_).
@@ -134,6 +136,9 @@ class MapReportStage final : public engine::Stage, public engine::Reporter {
   kernels::MapScore score_;
   bool scored_ = false;
   std::int64_t false_safe_in_patch_ = -1;
+  // Distinct chosen patches, and those that fail judged whole (TruthMap::patch_safe); -1 when
+  // the truth cannot judge patches (recorded datasets).
+  std::int64_t distinct_patches_ = -1, unsafe_patches_ = -1;
   std::string files_, error_;
 };
 

@@ -65,6 +65,10 @@ struct TruthMap {
   double cell_m = 0.1;
   std::int32_t ix0 = 0, iy0 = 0, cols = 0, rows = 0;
   std::vector<std::uint8_t> safe;
+  // When the world itself is known (the simulator): judges a whole patch [x0, x1) × [y0, y1)
+  // in W on the true surface, with one plane and the paper's limits
+  // (drivers::Simulator::judge_patch). Empty for recorded datasets. Not for the hot path.
+  std::function<bool(double x0_m, double y0_m, double x1_m, double y1_m)> patch_safe;
   bool safe_at_cell(std::int32_t ix, std::int32_t iy) const {
     const std::int32_t c = ix - ix0, r = iy0 + rows - 1 - iy;
     return c >= 0 && r >= 0 && c < cols && r < rows && safe[static_cast<std::size_t>(r) * cols + c];
