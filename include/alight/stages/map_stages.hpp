@@ -91,7 +91,10 @@ class AssessStage final : public engine::Stage, public engine::Reporter {
 //            distance of the drone's path (the overflown area); unknown counts as unsafe
 //   also:    counts ground-truth-unsafe cells inside every patch assess ever chose, and
 //            writes sites.csv: every site assess published (time, centre, cost terms, patch
-//            cells, and its false-safe cells when there is a ground truth), ≤ 4096 kept
+//            cells, and its false-safe cells when there is a ground truth), ≤ 4096 kept;
+//            when the truth can judge whole patches (TruthMap::patch_safe, the simulator),
+//            also counts the distinct chosen patches that fail the slope/roughness limits
+//            or hold an obstacle on the true surface
 class MapReportStage final : public engine::Stage, public engine::Reporter {
  public:
   struct Config {
