@@ -142,9 +142,9 @@ int sim_main(int argc, char** argv) {
   const double fps = indices.size() / std::max(render_s, 1e-9);
   const double safe_fraction = gt.safe.empty() ? 0.0 : double(gt.count_safe()) / gt.safe.size();
   if (progress) std::fputc('\n', stderr);
-  // Clearance of the whole flight (not only the rendered frames) within the drone's
-  // half-width plus a margin, with the threshold of the shipped-scenario test.
-  const drivers::Simulator::Clearance clear = sim->path_clearance(0.5);
+  // Clearance of the whole flight, not only of the rendered frames.
+  using drivers::Simulator;
+  const Simulator::Clearance clear = sim->path_clearance(Simulator::kClearanceRadiusM);
   if (json) {
     std::printf(
         "{\"scenario\": \"%s\", \"out\": \"%s\", \"frames\": %zu, \"poses\": %zu, "
@@ -162,10 +162,11 @@ int sim_main(int argc, char** argv) {
     std::printf("  ground truth  %d x %d cells of %.2f m, %.1f%% safe\n", gt.cols, gt.rows,
                 gt.cell_m, 100.0 * safe_fraction);
     std::printf(
-        "  clearance     %.2f m at least, within 0.5 m of the flight (closest at %.1f, %.1f, "
+        "  clearance     %.2f m at least, within %.1f m of the flight (closest at %.1f, %.1f, "
         "%.1f m)%s\n",
-        clear.min_m, clear.at_W.x(), clear.at_W.y(), clear.at_W.z(),
-        clear.min_m < 0.5 ? "  WARNING: under 0.5 m" : "");
+        clear.min_m, Simulator::kClearanceRadiusM, clear.at_W.x(), clear.at_W.y(), clear.at_W.z(),
+        clear.min_m < Simulator::kMinClearanceM ? "  WARNING: under the shipped flights' minimum"
+                                                : "");
     std::printf("  time          %.1f s (%.1f frames/s incl. PNG writing, %d thread%s)\n", total_s,
                 fps, threads, threads == 1 ? "" : "s");
   }

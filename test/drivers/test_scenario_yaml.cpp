@@ -37,10 +37,10 @@ TEST(ScenarioYaml, ShippedFlightsClearTheWorld) {
     if (s.name.rfind("random_", 0) == 0) continue;  // random_scenario(seed)
     std::unique_ptr<Simulator> sim;
     ASSERT_TRUE(Simulator::create(s, &sim).is_ok()) << e.path();
-    const Simulator::Clearance c = sim->path_clearance(0.5);
-    EXPECT_GE(c.min_m, 0.5) << e.path().filename() << ": the path passes " << c.min_m
-                            << " m over the world at (" << c.at_W.x() << ", " << c.at_W.y() << ", "
-                            << c.at_W.z() << ")";
+    const Simulator::Clearance c = sim->path_clearance(Simulator::kClearanceRadiusM);
+    EXPECT_GE(c.min_m, Simulator::kMinClearanceM)
+        << e.path().filename() << ": the path passes " << c.min_m << " m over the world at ("
+        << c.at_W.x() << ", " << c.at_W.y() << ", " << c.at_W.z() << ")";
     ++n;
   }
   EXPECT_GE(n, 5);

@@ -119,6 +119,11 @@ class Simulator {
   // sampled on the world's height-map cells. A survey that passes under 1 m over a tree top
   // is not a flight a pilot would plan (and its camera then sees the crown nearer than the
   // stereo search range allows), so tools report it and the shipped scenarios are tested.
+  // The clearance a shipped flight must keep, within kClearanceRadiusM of the drone (its
+  // half-width plus a margin): the paper's hall flights pass 0.5 m over their tallest boxes.
+  // `alight sim` warns below it and the shipped-scenario test requires it.
+  static constexpr double kClearanceRadiusM = 0.5;
+  static constexpr double kMinClearanceM = 0.5;
   struct Clearance {
     double min_m = 0.0;
     Eigen::Vector3d at_W = Eigen::Vector3d::Zero();  // the pose where it occurs
