@@ -80,6 +80,8 @@ void SimSourceStage::declare(ParamTable<Config>& t) {
         600);
   t.add("hover_end_s", &Config::hover_end_s, "s", "hold the last pose this long at the end", 0,
         600);
+  t.add("truth_plane_radius_cells", &Config::truth_plane_radius_cells, "cells",
+        "the ground truth fits each cell's plane over this many cells around it", 0, 10);
 }
 Status SimSourceStage::configure(const Config& c) {
   config_ = c;
@@ -98,7 +100,8 @@ Status SimSourceStage::start(engine::StartContext& sc) {
   const RigCalibration rig = sim_->calibration();
   sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
   {
-    std::shared_ptr<TruthMap> truth = to_truth(sim_->ground_truth());
+    std::shared_ptr<TruthMap> truth = to_truth(
+        sim_->ground_truth(0.1, 15.0, 0.05, static_cast<int>(config_.truth_plane_radius_cells)));
     // The simulator outlives every stop(), where map_report asks this.
     const Simulator* sim = sim_.get();
     truth->patch_safe = [sim](double x0, double y0, double x1, double y1) {

@@ -107,9 +107,9 @@ int eval_map(int argc, char** argv) {
 // `alight eval sites`: judges every patch of a run's sites.csv on the scenario's true surface,
 // as a whole: one plane through the patch's 2 cm height samples, the paper's slope and
 // roughness limits, no obstacle and no unsafe class. The per-cell truth behind the run's
-// false_safe_cells column fits a plane per 0.1 m cell instead, which on bumpy ground can
-// call cells unsafe inside a patch that a drone can land on; this command tells the two
-// apart.
+// false_safe_cells column fits a plane per cell, over the cell's 0.3 m neighbourhood, which
+// on bumpy ground can call cells unsafe inside a patch that a drone can land on (or pass
+// cells of a patch that fails as a whole); this command tells the two apart.
 int eval_sites(int argc, char** argv) {
   alight::tools::Args a(
       "alight eval sites",

@@ -3,19 +3,28 @@
 # precision, the false-safe cells inside chosen patches (per-cell truth) and the chosen
 # patches that fail the paper's limits as a whole on the true surface (`alight eval sites`),
 # one line per scenario.
-#   tools/eval-landing.sh [--ground-truth-labels] [--json] [SCENARIO.yaml...]
+#   tools/eval-landing.sh [--ground-truth-labels] [--truth-plane-radius-cells N] [--json]
+#                         [SCENARIO.yaml...]
+# --truth-plane-radius-cells 0 scores against the stricter truth of one plane per 0.1 m cell
+# (default 1: the plane under the drone's 0.3 m footprint; docs/simulator.md).
 # Needs a built binary (BUILD_DIR, default build). Each run takes about half a minute. Each
 # scenario's map and sites.csv (OUT_DIR/NAME/) and run summary (OUT_DIR/NAME.json) stay in
 # OUT_DIR (default: a new temporary folder).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${BUILD_DIR:-build}
-mode=model json=0 scenarios=()
-for arg in "$@"; do
+mode=model json=0 scenarios=() truth_radius=1
+while [ $# -gt 0 ]; do
+  arg=$1
+  shift
   case "$arg" in
     --ground-truth-labels) mode=ground_truth ;;
+    --truth-plane-radius-cells)
+      [ $# -gt 0 ] || { echo "eval-landing: $arg needs a value" >&2; exit 2; }
+      truth_radius=$1
+      shift ;;
     --json) json=1 ;;
-    -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) echo "eval-landing: unknown option '$arg' (see --help)" >&2; exit 2 ;;
     *) scenarios+=("$arg") ;;
   esac
@@ -29,7 +38,8 @@ for s in "${scenarios[@]}"; do
   name=$(basename "$s" .yaml)
   [ "$json" = 1 ] || printf '[%d/%d] %s ... ' "$i" "${#scenarios[@]}" "$name" >&2
   "$BUILD_DIR/tools/alight" run graphs/landing.yaml --json --set "driver.scenario=$s" \
-    --set "segment.mode=$mode" --set "map_report.out_dir=$out/$name" > "$out/$name.json"
+    --set "segment.mode=$mode" --set "driver.truth_plane_radius_cells=$truth_radius" \
+    --set "map_report.out_dir=$out/$name" > "$out/$name.json"
   "$BUILD_DIR/tools/alight" eval sites "$s" "$out/$name/sites.csv" --json > "$out/$name.sites.json"
   [ "$json" = 1 ] || echo "done" >&2
 done

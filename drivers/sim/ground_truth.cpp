@@ -28,39 +28,38 @@ std::size_t GroundTruthMap::count_safe() const {
 
 namespace {
 
-// The truth's test of one block of height-map vertices [i0, i1] × [j0, j1]: every vertex of a
-// safe class and no obstacle, and the least-squares plane through them within the slope and
-// roughness limits.
-struct RegionVerdict {
-  bool safe = false;
-  bool classes_ok = false;
-  double slope_deg = 0.0;
-  double roughness_m = 0.0;
-  std::uint8_t dominant_class = static_cast<std::uint8_t>(SemanticClass::kUnknown);
+// A least-squares plane z = a·x + b·y + d through height-map vertices, x and y in metres from
+// the vertices' centroid (vertex units mi, mj).
+struct Plane {
+  double a = 0, b = 0, d = 0, mi = 0, mj = 0;
+  double tilt() const { return std::sqrt(a * a + b * b); }  // tan of the slope
+  double at(const sim::World& w, int i, int j) const {
+    return a * (i - mi) * w.cell_m() + b * (j - mj) * w.cell_m() + d;
+  }
 };
 
-RegionVerdict judge_region(const sim::World& w, int i0, int i1, int j0, int j1, double tan_max,
-                           double max_roughness_m) {
-  RegionVerdict v;
+// The plane through the vertices of [i0, i1] × [j0, j1], obstacle vertices left out when
+// skip_obstacles (an obstacle's top is not ground the drone could rest on). A block with no
+// vertex left gives a flat plane at height 0.
+Plane fit_plane(const sim::World& w, int i0, int i1, int j0, int j1, bool skip_obstacles) {
   const double c = w.cell_m();
-  bool classes_ok = true;
-  int counts[kNumSemanticClasses] = {};
-  // Least-squares plane z = a x + b y + d over the samples, in centred coordinates.
-  double sxx = 0, sxy = 0, syy = 0, sxz = 0, syz = 0, sz = 0, n = 0, mx = 0, my = 0;
+  Plane p;
+  double n = 0;
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) {
-      mx += i;
-      my += j;
+      if (skip_obstacles && w.obstacle(i, j)) continue;
+      p.mi += i;
+      p.mj += j;
       n += 1;
     }
-  mx /= n;
-  my /= n;
+  if (n == 0) return p;
+  p.mi /= n;
+  p.mj /= n;
+  double sxx = 0, sxy = 0, syy = 0, sxz = 0, syz = 0, sz = 0;
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) {
-      const SemanticClass k = w.cls(i, j);
-      if (static_cast<int>(k) < kNumSemanticClasses) ++counts[static_cast<int>(k)];
-      if (!is_safe_class(k) || w.obstacle(i, j)) classes_ok = false;
-      const double x = (i - mx) * c, y = (j - my) * c, z = w.height(i, j);
+      if (skip_obstacles && w.obstacle(i, j)) continue;
+      const double x = (i - p.mi) * c, y = (j - p.mj) * c, z = w.height(i, j);
       sxx += x * x;
       sxy += x * y;
       syy += y * y;
@@ -69,22 +68,42 @@ RegionVerdict judge_region(const sim::World& w, int i0, int i1, int j0, int j1, 
       sz += z;
     }
   const double det = sxx * syy - sxy * sxy;
-  double a = 0, b = 0;
   if (det > 1e-18) {
-    a = (sxz * syy - syz * sxy) / det;
-    b = (syz * sxx - sxz * sxy) / det;
+    p.a = (sxz * syy - syz * sxy) / det;
+    p.b = (syz * sxx - sxz * sxy) / det;
   }
-  const double d = sz / n;
+  p.d = sz / n;
+  return p;
+}
+
+// The truth's test of one block of height-map vertices [i0, i1] × [j0, j1]: every vertex of a
+// safe class and no obstacle, and the block's vertices within the roughness limit of `plane`,
+// whose tilt is within the slope limit.
+struct RegionVerdict {
+  bool safe = false;
+  bool classes_ok = false;
+  double slope_deg = 0.0;
+  double roughness_m = 0.0;
+  std::uint8_t dominant_class = static_cast<std::uint8_t>(SemanticClass::kUnknown);
+};
+
+RegionVerdict judge_region(const sim::World& w, int i0, int i1, int j0, int j1, const Plane& plane,
+                           double tan_max, double max_roughness_m) {
+  RegionVerdict v;
+  bool classes_ok = true;
+  int counts[kNumSemanticClasses] = {};
   double rough = 0;
   for (int j = j0; j <= j1; ++j)
     for (int i = i0; i <= i1; ++i) {
-      const double x = (i - mx) * c, y = (j - my) * c;
-      rough = std::max(rough, std::abs(w.height(i, j) - (a * x + b * y + d)));
+      const SemanticClass k = w.cls(i, j);
+      if (static_cast<int>(k) < kNumSemanticClasses) ++counts[static_cast<int>(k)];
+      if (!is_safe_class(k) || w.obstacle(i, j)) classes_ok = false;
+      rough = std::max(rough, std::abs(w.height(i, j) - plane.at(w, i, j)));
     }
   v.classes_ok = classes_ok;
-  v.slope_deg = std::atan(std::sqrt(a * a + b * b)) * 180.0 / 3.14159265358979323846;
+  v.slope_deg = std::atan(plane.tilt()) * 180.0 / 3.14159265358979323846;
   v.roughness_m = rough;
-  v.safe = classes_ok && std::sqrt(a * a + b * b) <= tan_max && rough <= max_roughness_m;
+  v.safe = classes_ok && plane.tilt() <= tan_max && rough <= max_roughness_m;
   v.dominant_class =
       static_cast<std::uint8_t>(std::max_element(counts, counts + kNumSemanticClasses) - counts);
   return v;
@@ -98,13 +117,15 @@ void vertex_range(double lo, double hi, double origin, double step, int n, int* 
 
 }  // namespace
 
-GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg,
-                                       double max_roughness_m) const {
+GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg, double max_roughness_m,
+                                       int plane_radius_cells) const {
   const sim::World& w = *world_;
   GroundTruthMap m;
   m.cell_m = cell_m;
   m.max_slope_deg = max_slope_deg;
   m.max_roughness_m = max_roughness_m;
+  m.plane_radius_cells = std::max(0, plane_radius_cells);
+  const int pr = m.plane_radius_cells;
   const double wx0 = w.x0(), wy0 = w.y0();
   const double wx1 = wx0 + (w.nx() - 1) * w.cell_m(), wy1 = wy0 + (w.ny() - 1) * w.cell_m();
   m.ix0 = static_cast<int>(std::floor(wx0 / cell_m + 1e-9));
@@ -119,14 +140,19 @@ GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg,
     const int iy = m.iy0 + m.rows - 1 - r;
     // Height-map vertices whose y lies in [iy * cell, (iy + 1) * cell): cells do not share
     // samples, so an obstacle never spills into its neighbour.
-    int j0, j1;
+    int j0, j1, pj0, pj1;
     vertex_range(iy * cell_m, (iy + 1) * cell_m, wy0, c, w.ny(), &j0, &j1);
+    vertex_range((iy - pr) * cell_m, (iy + pr + 1) * cell_m, wy0, c, w.ny(), &pj0, &pj1);
     for (int col = 0; col < m.cols; ++col) {
       const int ix = m.ix0 + col;
-      int i0, i1;
+      int i0, i1, pi0, pi1;
       vertex_range(ix * cell_m, (ix + 1) * cell_m, wx0, c, w.nx(), &i0, &i1);
       if (i1 < i0 || j1 < j0) continue;
-      const RegionVerdict v = judge_region(w, i0, i1, j0, j1, tan_max, max_roughness_m);
+      // The plane the drone would rest on: through the ground (not obstacle) vertices of the
+      // (2·pr + 1)² cells around this one.
+      vertex_range((ix - pr) * cell_m, (ix + pr + 1) * cell_m, wx0, c, w.nx(), &pi0, &pi1);
+      const Plane plane = fit_plane(w, pi0, pi1, pj0, pj1, /*skip_obstacles=*/true);
+      const RegionVerdict v = judge_region(w, i0, i1, j0, j1, plane, tan_max, max_roughness_m);
       const std::size_t idx = static_cast<std::size_t>(r) * m.cols + col;
       m.safe[idx] = v.safe ? 1 : 0;
       m.cls[idx] = v.dominant_class;
@@ -143,8 +169,9 @@ Simulator::PatchVerdict Simulator::judge_patch(double x0_m, double y0_m, double 
   vertex_range(y0_m, y1_m, w.y0(), w.cell_m(), w.ny(), &j0, &j1);
   PatchVerdict p;
   if (i1 < i0 || j1 < j0) return p;  // outside the world: unsafe
-  const RegionVerdict v = judge_region(
-      w, i0, i1, j0, j1, std::tan(max_slope_deg * 3.14159265358979323846 / 180.0), max_roughness_m);
+  const RegionVerdict v =
+      judge_region(w, i0, i1, j0, j1, fit_plane(w, i0, i1, j0, j1, /*skip_obstacles=*/false),
+                   std::tan(max_slope_deg * 3.14159265358979323846 / 180.0), max_roughness_m);
   p.safe = v.safe;
   p.classes_ok = v.classes_ok;
   p.slope_deg = v.slope_deg;
@@ -176,6 +203,7 @@ Status write_ground_truth(const GroundTruthMap& m, const std::string& dir) {
     << m.iy0 * m.cell_m << YAML::EndSeq;
   e << YAML::Key << "max_slope_deg" << YAML::Value << m.max_slope_deg;
   e << YAML::Key << "max_roughness_m" << YAML::Value << m.max_roughness_m;
+  e << YAML::Key << "plane_radius_cells" << YAML::Value << m.plane_radius_cells;
   e << YAML::Key << "safe_cells" << YAML::Value << m.count_safe();
   e << YAML::Key << "unsafe_cells" << YAML::Value << m.safe.size() - m.count_safe();
   e << YAML::EndMap;
@@ -210,6 +238,8 @@ Status read_ground_truth(const std::string& dir, GroundTruthMap* out) {
     m.rows = y["rows"].as<int>();
     if (y["max_slope_deg"]) m.max_slope_deg = y["max_slope_deg"].as<double>();
     if (y["max_roughness_m"]) m.max_roughness_m = y["max_roughness_m"].as<double>();
+    // Maps written before the key existed fitted one plane per cell.
+    m.plane_radius_cells = y["plane_radius_cells"] ? y["plane_radius_cells"].as<int>() : 0;
   } catch (const YAML::Exception& e) {
     return Status::make(StatusCode::kInvalidArgument, "%s:%d: %s", yaml_path.c_str(),
                         e.mark.line + 1, e.msg.c_str());

@@ -112,6 +112,59 @@ TEST(SimGroundTruth, JudgesAWholePatchWithOnePlane) {
   EXPECT_FALSE(sim->judge_patch(-2.0, -2.0, -1.5, -1.5).safe);
 }
 
+// The truth's plane is the one under the drone's 0.3 m footprint, not each 0.1 m cell's own:
+// the slope limit still holds on ramps, but small bumps whose 10 cm facets tilt past 15° while
+// staying within a few centimetres of level ground pass, as they pass the paper's rule.
+TEST(SimGroundTruth, FitsEachCellsPlaneOverTheDronesFootprint) {
+  Scenario s = flat_scenario();
+  s.world.size_m = {12.0, 6.0};
+  Ramp below;  // slope over x in [2, 4], y in [0.5, 2.5], then a plateau to x = 5
+  below.center = {3.0, 1.5};
+  below.size = {2.0, 2.0};
+  below.angle_deg = 14.0;
+  below.plateau_m = 1.0;
+  s.ramps.push_back(below);
+  Ramp above = below;  // the same at 16 deg, over y in [3.5, 5.5]
+  above.center = {3.0, 4.5};
+  above.angle_deg = 16.0;
+  s.ramps.push_back(above);
+  RoughPatch bumps;  // outdoor_field's rough ground: steep 10 cm facets, low relief
+  bumps.center = {9.0, 3.0};
+  bumps.radius_m = 1.5;
+  bumps.amplitude_m = 0.12;
+  bumps.scale_m = 0.2;
+  s.rough.push_back(bumps);
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(s, &sim).is_ok());
+  const GroundTruthMap footprint = sim->ground_truth();
+  const GroundTruthMap facet = sim->ground_truth(0.1, 15.0, 0.05, /*plane_radius_cells=*/0);
+  EXPECT_EQ(footprint.plane_radius_cells, 1);
+  EXPECT_EQ(facet.plane_radius_cells, 0);
+  // On both ramps' slopes (cells at least 0.3 m from their edges) the two truths agree: 14 deg
+  // is safe, 16 deg is not.
+  for (int iy = 8; iy < 22; ++iy)
+    for (int ix = 23; ix < 37; ++ix) {
+      EXPECT_TRUE(footprint.is_safe_cell(ix, iy)) << ix << "," << iy;
+      EXPECT_TRUE(facet.is_safe_cell(ix, iy)) << ix << "," << iy;
+      EXPECT_FALSE(footprint.is_safe_cell(ix, iy + 30)) << ix << "," << iy + 30;
+      EXPECT_FALSE(facet.is_safe_cell(ix, iy + 30)) << ix << "," << iy + 30;
+    }
+  // Inside the bumps: the facet truth rejects many cells that no landing gear would feel.
+  int facet_unsafe = 0, footprint_unsafe = 0, cells = 0;
+  for (int iy = 20; iy < 40; ++iy)
+    for (int ix = 80; ix < 100; ++ix) {
+      const double dx = (ix + 0.5) * 0.1 - 9.0, dy = (iy + 0.5) * 0.1 - 3.0;
+      if (dx * dx + dy * dy > 1.0) continue;
+      ++cells;
+      facet_unsafe += !facet.is_safe_cell(ix, iy);
+      footprint_unsafe += !footprint.is_safe_cell(ix, iy);
+    }
+  // (x86-64: 316 cells, 124 and 0.)
+  EXPECT_GT(cells, 300);
+  EXPECT_GE(facet_unsafe, cells / 4);
+  EXPECT_LE(footprint_unsafe, cells / 50);
+}
+
 TEST(SimGroundTruth, WallsAreUnsafeAndTheMapRoundTrips) {
   Scenario s = flat_scenario();
   s.world.walls = true;
@@ -131,6 +184,7 @@ TEST(SimGroundTruth, WallsAreUnsafeAndTheMapRoundTrips) {
   EXPECT_EQ(back.safe, gt.safe);
   EXPECT_EQ(back.cls, gt.cls);
   EXPECT_EQ(back.count_safe(), gt.count_safe());
+  EXPECT_EQ(back.plane_radius_cells, gt.plane_radius_cells);
 }
 
 }  // namespace

@@ -24,7 +24,9 @@ namespace alight::drivers {
 //            hover_start_s, hover_end_s (default 0 s: how long the drone holds the path's
 //            first / last pose before / after the flight, as a real one does after take-off
 //            and while it runs the final assessment; without them the ground at the path's
-//            two ends is seen in only the 2-3 frames before the flight stops)
+//            two ends is seen in only the 2-3 frames before the flight stops),
+//            truth_plane_radius_cells (default 1: the ground truth's plane scale, see
+//            GroundTruthMap; 0 = one plane per 0.1 m cell, the stricter truth)
 //   frames:  hover_start, then the scripted path (its stamps delayed by hover_start), then
 //            hover_end; seq counts all of them, hover frames are one camera period apart
 //   publishes on the board: "rig" (RigCalibration), "ground_truth" (TruthMap)
@@ -38,6 +40,7 @@ class SimSourceStage final : public engine::Stage {
     double camera_rate_hz = 0.0;
     double hover_start_s = 0.0;
     double hover_end_s = 0.0;
+    std::int64_t truth_plane_radius_cells = 1;
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);

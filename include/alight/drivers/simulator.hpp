@@ -43,15 +43,24 @@ namespace alight::drivers {
 // iy = iy0 + rows - 1 - r (north up: +y is image up), column c holds ix = ix0 + c.
 // PNG value 255 = safe, 0 = unsafe. A cell is safe iff every height-map sample in it (samples
 // at x in [ix * cell_m, (ix + 1) * cell_m), same in y) is of a safe class (is_safe_class) and
-// belongs to the terrain (no obstacle), and the least-squares plane through those samples has
-// slope <= max_slope_deg and largest residual (roughness) <= max_roughness_m. The YAML beside the
-// PNG (write_ground_truth) holds cell_m, ix0, iy0, cols, rows, origin_m (world x, y of the
-// lower-left corner of the grid), the thresholds, the encoding and safe/unsafe counts.
+// belongs to the terrain (no obstacle), and all of them lie within max_roughness_m of the
+// ground plane under the drone, which must tilt by at most max_slope_deg. That plane is the
+// least-squares plane through the terrain samples (obstacles left out) of the
+// (2·plane_radius_cells + 1)² cells centred on the cell: with the default radius 1, a 0.3 m
+// square, the 0.27 m drone's footprint. This is the paper's rule (a point is safe if it lies
+// within 0.05 m of a plane tilted at most 15°) with the plane taken at the scale a drone
+// rests on. Radius 0 fits one plane per 0.1 m cell, as maps written before the key existed
+// did: that also rejects 10 cm facets tilted over 15° that stay within 2 cm of level
+// ground, which no landing gear feels (docs/benchmarks.md, "The truth's plane scale").
+// The YAML beside the PNG (write_ground_truth) holds cell_m, ix0, iy0, cols, rows, origin_m
+// (world x, y of the lower-left corner of the grid), the thresholds, plane_radius_cells, the
+// encoding and safe/unsafe counts.
 struct GroundTruthMap {
   double cell_m = 0.1;
   int ix0 = 0, iy0 = 0, cols = 0, rows = 0;
   double max_slope_deg = 15.0;
   double max_roughness_m = 0.05;
+  int plane_radius_cells = 1;
   std::vector<std::uint8_t> safe;  // row-major as in the image: 1 safe, 0 unsafe
   std::vector<std::uint8_t> cls;   // dominant class of each cell, same layout
 
@@ -94,7 +103,7 @@ class Simulator {
   void render_at(const Transform& T_W_B_true, std::uint64_t seq, TimeNs stamp_ns, Frame& out) const;
 
   GroundTruthMap ground_truth(double cell_m = 0.1, double max_slope_deg = 15.0,
-                              double max_roughness_m = 0.05) const;
+                              double max_roughness_m = 0.05, int plane_radius_cells = 1) const;
 
   // Tests: render with the slow reference ray caster (a full hierarchical march from the top of
   // the map for every pixel, no tile bounds, no short march); the images must agree.
@@ -103,8 +112,9 @@ class Simulator {
   // The truth's test applied to a whole landing patch [x0, x1) × [y0, y1) in W: every
   // height-map sample of a safe class and no obstacle, and one least-squares plane through all
   // of them within max_slope_deg and max_roughness_m (the paper's limits for the plane the
-  // drone lands on). The per-cell truth (ground_truth()) fits a plane per 0.1 m cell, so on
-  // bumpy ground it can call cells unsafe inside a patch that passes this test.
+  // drone lands on). The per-cell truth (ground_truth()) fits its plane over each cell's
+  // 0.3 m neighbourhood instead, so on bumpy ground it can call cells unsafe inside a patch
+  // that passes this test, and the other way round.
   struct PatchVerdict {
     bool safe = false;
     bool classes_ok = false;  // every sample of a safe class, no obstacle
