@@ -113,8 +113,9 @@ TEST(SimGroundTruth, JudgesAWholePatchWithOnePlane) {
 }
 
 // The truth's plane is the one under the drone's 0.3 m footprint, not each 0.1 m cell's own:
-// the slope limit still holds on ramps, but small bumps whose 10 cm facets tilt past 15° while
-// staying within a few centimetres of level ground pass, as they pass the paper's rule.
+// the slope limit still holds on ramps, a cell beside a step is unsafe, and small bumps whose
+// 10 cm facets tilt past 15° while staying within a few centimetres of level ground pass, as
+// they pass the paper's rule.
 TEST(SimGroundTruth, FitsEachCellsPlaneOverTheDronesFootprint) {
   Scenario s = flat_scenario();
   s.world.size_m = {12.0, 6.0};
@@ -149,6 +150,15 @@ TEST(SimGroundTruth, FitsEachCellsPlaneOverTheDronesFootprint) {
       EXPECT_FALSE(footprint.is_safe_cell(ix, iy + 30)) << ix << "," << iy + 30;
       EXPECT_FALSE(facet.is_safe_cell(ix, iy + 30)) << ix << "," << iy + 30;
     }
+  // At the 16 deg ramp's 0.57 m drop (x = 5) the footprint straddles both levels: the last
+  // plateau cell (x in [4.9, 5)) and the first floor cell are unsafe, though each one's own
+  // samples are level; one cell further on either side, the footprint is on one level again.
+  for (int ix : {49, 50}) {
+    EXPECT_FALSE(footprint.is_safe_cell(ix, 45)) << ix;
+    EXPECT_TRUE(facet.is_safe_cell(ix, 45)) << ix;
+  }
+  EXPECT_TRUE(footprint.is_safe_cell(48, 45));
+  EXPECT_TRUE(footprint.is_safe_cell(51, 45));
   // Inside the bumps: the facet truth rejects many cells that no landing gear would feel.
   int facet_unsafe = 0, footprint_unsafe = 0, cells = 0;
   for (int iy = 20; iy < 40; ++iy)
