@@ -83,6 +83,15 @@
 //     a write index per push) that buffer held about one line of pushes (our reading; the VM
 //     has no PMU to confirm it), and a ring that was not full ran at 140-160 M ints/s instead
 //     of 230-240 (stand-alone harness, alternating).
+//   * The producer asks for write ownership of the line kPrefetchLines ahead (PREFETCHW on
+//     x86-64, PRFM PSTL1KEEP on AArch64) as it enters each line, but only when its copy of
+//     the read index says the consumer has left that line. Each line the producer enters was
+//     last read by the consumer, a lap ago, so its first store waits for a cross-core
+//     ownership transfer; asked for early, several transfers are in flight at once instead of
+//     one per line, one after another. The test keeps the hint away from a line the consumer
+//     may still read, where it would take the line from under it. It took throughput from
+//     133-220 to 250-460 M ints/s in a stand-alone copy (docs/benchmarks.md, "Producer-side
+//     write prefetch"); the round trip did not change.
 //   * The two shared indices, each side's private state and the read-only fields sit on five
 //     separate cache lines.
 //   * For an element too big to share a line (K = 1) this is the per-slot design: each slot
@@ -206,6 +215,7 @@ class SpscQueue {
     line->published.store(static_cast<std::uint32_t>(write + 1), std::memory_order_release);
     if (slot + 1 == kSlotsPerLine) {
       producer_.slot = 0;
+      prefetch_for_write_ahead(line, line_start);
       producer_.line = next_line(line);
       producer_.line_start = line_start + kSlotsPerLine;
       // After the counter: whoever sees this line start (size_approx) finds the line it left
@@ -335,6 +345,30 @@ class SpscQueue {
     const std::uint32_t in_line =
         published_beyond(line.published.load(std::memory_order_acquire), line_start);
     return in_line <= kSlotsPerLine ? line_start + in_line : line_start;
+  }
+
+  // About four cache lines ahead of the producer, whatever the line size (K = 1 lines can be
+  // smaller than a cache line). Four to six lines did best in the stand-alone copy; one line
+  // was no better than none.
+  static constexpr std::size_t kPrefetchLines =
+      (4 * kCacheLineBytes + sizeof(Line) - 1) / sizeof(Line);
+
+  // The hint for the line kPrefetchLines past `line` (whose first position is line_start),
+  // when every position in it is known free: its previous lap has been popped, and the
+  // consumer has published that. The same test means the ring has more than kPrefetchLines
+  // lines, so `ahead` wraps at most once.
+  void prefetch_for_write_ahead(const Line* line, std::size_t line_start) const noexcept {
+    if (line_start + (kPrefetchLines + 1) * kSlotsPerLine - producer_.cached_read_index >
+        shared_.mask)
+      return;
+    const Line* ahead = line + kPrefetchLines;
+    if (ahead >= shared_.lines_end) ahead -= shared_.lines_end - shared_.lines;
+#if defined(__x86_64__)
+    // PREFETCHW (0F 0D /1); CPUs without it (Intel before Broadwell) execute it as a no-op.
+    asm volatile("prefetchw %0" : : "m"(*reinterpret_cast<const unsigned char*>(ahead)));
+#else
+    __builtin_prefetch(ahead, /*rw=*/1, /*locality=*/3);
+#endif
   }
 
   static T* element(Line* line, std::uint32_t slot) noexcept {
