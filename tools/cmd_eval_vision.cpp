@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -134,13 +135,17 @@ int eval_disparity(int argc, char** argv) {
   return 0;
 }
 
-// Reads DIR/rgb/data.csv ("t_ns,filename" lines, '#' comments) into (rgb, labels) paths.
+// Reads DIR/rgb/data.csv ("t_ns,filename" lines, '#' comments) into (rgb, labels) paths. The
+// images are in DIR/rgb/data/ and DIR/labels/data/ (EuRoC, as `alight sim` writes them) or,
+// in older datasets, directly in DIR/rgb/ and DIR/labels/, as tools/segmentation/dataset.py
+// also accepts.
 bool list_dataset(const std::string& dir, std::vector<std::pair<std::string, std::string>>& out) {
   std::ifstream csv(dir + "/rgb/data.csv");
   if (!csv) {
     std::fprintf(stderr, "eval segmentation: %s/rgb/data.csv: cannot open\n", dir.c_str());
     return false;
   }
+  const std::string sub = std::filesystem::is_directory(dir + "/rgb/data") ? "data/" : "";
   std::string line;
   int lineno = 0;
   while (std::getline(csv, line)) {
@@ -154,7 +159,7 @@ bool list_dataset(const std::string& dir, std::vector<std::pair<std::string, std
     }
     std::string name = line.substr(comma + 1);
     while (!name.empty() && (name.back() == '\r' || name.back() == ' ')) name.pop_back();
-    out.emplace_back(dir + "/rgb/" + name, dir + "/labels/" + name);
+    out.emplace_back(dir + "/rgb/" + sub + name, dir + "/labels/" + sub + name);
   }
   return true;
 }

@@ -4,7 +4,8 @@
 # patches that fail the paper's limits as a whole on the true surface (`alight eval sites`),
 # one line per scenario.
 #   tools/eval-landing.sh [--ground-truth-labels] [--truth-plane-radius-cells N] [--json]
-#                         [SCENARIO.yaml...]
+#                         [--set NODE.PARAM=VALUE]... [SCENARIO.yaml...]
+# --set is passed to every `alight run` (e.g. --set segment.model_path=other.onnx).
 # --truth-plane-radius-cells 0 scores against the stricter truth of one plane per 0.1 m cell
 # (default 1: the plane under the drone's 0.3 m footprint; docs/simulator.md).
 # Needs a built binary (BUILD_DIR, default build). Each run takes about half a minute. Each
@@ -13,7 +14,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${BUILD_DIR:-build}
-mode=model json=0 scenarios=() truth_radius=1
+mode=model json=0 scenarios=() truth_radius=1 sets=()
 while [ $# -gt 0 ]; do
   arg=$1
   shift
@@ -23,8 +24,12 @@ while [ $# -gt 0 ]; do
       [ $# -gt 0 ] || { echo "eval-landing: $arg needs a value" >&2; exit 2; }
       truth_radius=$1
       shift ;;
+    --set)
+      [ $# -gt 0 ] || { echo "eval-landing: $arg needs NODE.PARAM=VALUE" >&2; exit 2; }
+      sets+=(--set "$1")
+      shift ;;
     --json) json=1 ;;
-    -h|--help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) echo "eval-landing: unknown option '$arg' (see --help)" >&2; exit 2 ;;
     *) scenarios+=("$arg") ;;
   esac
@@ -39,7 +44,7 @@ for s in "${scenarios[@]}"; do
   [ "$json" = 1 ] || printf '[%d/%d] %s ... ' "$i" "${#scenarios[@]}" "$name" >&2
   "$BUILD_DIR/tools/alight" run graphs/landing.yaml --json --set "driver.scenario=$s" \
     --set "segment.mode=$mode" --set "driver.truth_plane_radius_cells=$truth_radius" \
-    --set "map_report.out_dir=$out/$name" > "$out/$name.json"
+    --set "map_report.out_dir=$out/$name" ${sets[@]+"${sets[@]}"} > "$out/$name.json"
   "$BUILD_DIR/tools/alight" eval sites "$s" "$out/$name/sites.csv" --json > "$out/$name.sites.json"
   [ "$json" = 1 ] || echo "done" >&2
 done
