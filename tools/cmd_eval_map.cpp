@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <tuple>
@@ -117,15 +118,19 @@ int eval_sites(int argc, char** argv) {
       "on SCENARIO's true surface: safe iff every 2 cm height sample is of a safe class and\n"
       "on no obstacle, and the least-squares plane through all of the patch's samples tilts\n"
       "at most --max-slope-deg and leaves no sample more than --max-roughness-m away.\n"
-      "Prints how many patches pass, and each one that does not.");
+      "Prints how many patches pass, and each one that does not. With --cells, also judges\n"
+      "every distinct cell inside the patches with the per-cell truth, at plane radius 1\n"
+      "(the scored truth: one plane per cell's 0.3 m neighbourhood) and 0 (one plane per\n"
+      "cell), and says which test each failing cell fails.");
   std::string scenario_path, sites_path;
   double cell_size_m = 0.1, max_slope_deg = 15.0, max_roughness_m = 0.05;
-  bool json = false;
+  bool json = false, cells = false;
   a.positional("SCENARIO", "scenario YAML the run flew (graphs/scenarios/*.yaml)", &scenario_path);
   a.positional("SITES", "sites.csv written by the run's map_report stage", &sites_path);
   a.option("--cell-size-m", "M", "grid resolution of the run's map", &cell_size_m);
   a.option("--max-slope-deg", "DEG", "slope limit of the landing plane", &max_slope_deg);
   a.option("--max-roughness-m", "M", "roughness limit (largest residual)", &max_roughness_m);
+  a.flag("--cells", "also judge every cell inside the patches with the per-cell truth", &cells);
   a.flag("--json", "print figures as JSON", &json);
   if (int rc = a.parse(argc, argv); rc >= 0) return rc;
   alight::drivers::Scenario scenario;
@@ -196,17 +201,82 @@ int eval_sites(int argc, char** argv) {
                   v.slope_deg, 100 * v.roughness_m, p.messages, p.messages == 1 ? "" : "s");
     unsafe_list += buf;
   }
+  // --cells: every distinct cell of the patches, judged by the per-cell truth at both plane
+  // radii; a cell unsafe at radius 0 is put in one bin by the tests it fails.
+  struct CellCounts {
+    int distinct = 0, unsafe_r1 = 0, unsafe_r0 = 0;
+    int r0_class = 0, r0_slope_only = 0, r0_roughness_only = 0, r0_slope_and_roughness = 0;
+    double r0_max_slope_deg = 0, r0_max_roughness_m = 0;  // over the r0-unsafe terrain cells
+  } cc;
+  std::string cell_list;
+  if (cells) {
+    std::set<std::pair<int, int>> seen;
+    for (const auto& [box, p] : patches) {
+      const auto [x0, y0, x1, y1] = box;
+      for (int iy = y0; iy <= y1; ++iy)
+        for (int ix = x0; ix <= x1; ++ix) seen.insert({ix, iy});
+    }
+    for (const auto& [ix, iy] : seen) {
+      ++cc.distinct;
+      const auto r1 = sim->judge_cell(ix, iy, cell_size_m, max_slope_deg, max_roughness_m, 1);
+      const auto r0 = sim->judge_cell(ix, iy, cell_size_m, max_slope_deg, max_roughness_m, 0);
+      if (!r1.safe) {
+        ++cc.unsafe_r1;
+        char buf[200];
+        std::snprintf(buf, sizeof(buf),
+                      "  cell (%d, %d): %s, 0.3 m plane slope %.2f deg, residual %.2f cm; own "
+                      "plane slope %.2f deg\n",
+                      ix, iy, r1.classes_ok ? "terrain" : "obstacle or unsafe class", r1.slope_deg,
+                      100 * r1.roughness_m, r0.slope_deg);
+        cell_list += buf;
+      }
+      if (r0.safe) continue;
+      ++cc.unsafe_r0;
+      if (!r0.classes_ok) {
+        ++cc.r0_class;
+        continue;
+      }
+      const bool steep = r0.slope_deg > max_slope_deg, rough = r0.roughness_m > max_roughness_m;
+      cc.r0_slope_only += steep && !rough;
+      cc.r0_roughness_only += rough && !steep;
+      cc.r0_slope_and_roughness += steep && rough;
+      cc.r0_max_slope_deg = std::max(cc.r0_max_slope_deg, r0.slope_deg);
+      cc.r0_max_roughness_m = std::max(cc.r0_max_roughness_m, r0.roughness_m);
+    }
+  }
   if (json) {
     std::printf(
         "{\"site_messages\": %d, \"patches\": %zu, \"patches_unsafe\": %d, "
-        "\"site_messages_unsafe\": %d, \"patches_with_false_safe_cells\": %d}\n",
+        "\"site_messages_unsafe\": %d, \"patches_with_false_safe_cells\": %d",
         messages, patches.size(), unsafe, unsafe_messages, with_false_safe_cells);
+    if (cells)
+      std::printf(
+          ", \"cells\": {\"distinct\": %d, \"unsafe_radius1\": %d, \"unsafe_radius0\": %d, "
+          "\"radius0_class_or_obstacle\": %d, \"radius0_slope_only\": %d, "
+          "\"radius0_roughness_only\": %d, \"radius0_slope_and_roughness\": %d, "
+          "\"radius0_max_slope_deg\": %.3f, \"radius0_max_roughness_m\": %.4f}",
+          cc.distinct, cc.unsafe_r1, cc.unsafe_r0, cc.r0_class, cc.r0_slope_only,
+          cc.r0_roughness_only, cc.r0_slope_and_roughness, cc.r0_max_slope_deg,
+          cc.r0_max_roughness_m);
+    std::printf("}\n");
   } else {
     std::printf(
         "%d site messages, %zu distinct patches: %d unsafe on the true surface (in %d "
         "messages); %d hold cells the per-cell truth calls unsafe\n",
         messages, patches.size(), unsafe, unsafe_messages, with_false_safe_cells);
     std::fputs(unsafe_list.c_str(), stdout);
+    if (cells) {
+      std::printf(
+          "%d distinct cells in the patches: %d unsafe by the per-cell truth (radius 1), %d by "
+          "the radius-0 truth\n",
+          cc.distinct, cc.unsafe_r1, cc.unsafe_r0);
+      std::printf(
+          "  radius 0: %d obstacle or unsafe class, %d slope only, %d roughness only, %d both; "
+          "terrain: slope up to %.1f deg, residual up to %.2f cm\n",
+          cc.r0_class, cc.r0_slope_only, cc.r0_roughness_only, cc.r0_slope_and_roughness,
+          cc.r0_max_slope_deg, 100 * cc.r0_max_roughness_m);
+      std::fputs(cell_list.c_str(), stdout);
+    }
   }
   return 0;
 }

@@ -115,7 +115,41 @@ void vertex_range(double lo, double hi, double origin, double step, int n, int* 
   *k1 = std::min(n - 1, static_cast<int>(std::ceil((hi - origin) / step - 1e-6)) - 1);
 }
 
+// The per-cell truth's test of cell (ix, iy) of a cell_m grid: the cell's own vertices against
+// the plane through the terrain vertices of the (2·pr + 1)² cells around it. Cells do not
+// share vertices (half-open ranges), so an obstacle never spills into its neighbour's class
+// test; the plane skips obstacle vertices. valid = false for a cell with no vertex.
+RegionVerdict judge_cell_of(const sim::World& w, int ix, int iy, double cell_m, int pr,
+                            double tan_max, double max_roughness_m, bool* valid) {
+  const double c = w.cell_m();
+  int i0, i1, j0, j1, pi0, pi1, pj0, pj1;
+  vertex_range(ix * cell_m, (ix + 1) * cell_m, w.x0(), c, w.nx(), &i0, &i1);
+  vertex_range(iy * cell_m, (iy + 1) * cell_m, w.y0(), c, w.ny(), &j0, &j1);
+  *valid = i1 >= i0 && j1 >= j0;
+  if (!*valid) return RegionVerdict{};
+  vertex_range((ix - pr) * cell_m, (ix + pr + 1) * cell_m, w.x0(), c, w.nx(), &pi0, &pi1);
+  vertex_range((iy - pr) * cell_m, (iy + pr + 1) * cell_m, w.y0(), c, w.ny(), &pj0, &pj1);
+  const Plane plane = fit_plane(w, pi0, pi1, pj0, pj1, /*skip_obstacles=*/true);
+  return judge_region(w, i0, i1, j0, j1, plane, tan_max, max_roughness_m);
+}
+
 }  // namespace
+
+Simulator::PatchVerdict Simulator::judge_cell(int ix, int iy, double cell_m, double max_slope_deg,
+                                              double max_roughness_m,
+                                              int plane_radius_cells) const {
+  bool valid = false;
+  const RegionVerdict v = judge_cell_of(*world_, ix, iy, cell_m, std::max(0, plane_radius_cells),
+                                        std::tan(max_slope_deg * 3.14159265358979323846 / 180.0),
+                                        max_roughness_m, &valid);
+  PatchVerdict p;
+  if (!valid) return p;  // outside the world: unsafe
+  p.safe = v.safe;
+  p.classes_ok = v.classes_ok;
+  p.slope_deg = v.slope_deg;
+  p.roughness_m = v.roughness_m;
+  return p;
+}
 
 GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg, double max_roughness_m,
                                        int plane_radius_cells) const {
@@ -135,24 +169,13 @@ GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg, doub
   m.safe.assign(static_cast<std::size_t>(m.cols) * m.rows, 0);
   m.cls.assign(m.safe.size(), static_cast<std::uint8_t>(SemanticClass::kUnknown));
   const double tan_max = std::tan(max_slope_deg * 3.14159265358979323846 / 180.0);
-  const double c = w.cell_m();
   for (int r = 0; r < m.rows; ++r) {
     const int iy = m.iy0 + m.rows - 1 - r;
-    // Height-map vertices whose y lies in [iy * cell, (iy + 1) * cell): cells do not share
-    // samples, so an obstacle never spills into its neighbour.
-    int j0, j1, pj0, pj1;
-    vertex_range(iy * cell_m, (iy + 1) * cell_m, wy0, c, w.ny(), &j0, &j1);
-    vertex_range((iy - pr) * cell_m, (iy + pr + 1) * cell_m, wy0, c, w.ny(), &pj0, &pj1);
     for (int col = 0; col < m.cols; ++col) {
-      const int ix = m.ix0 + col;
-      int i0, i1, pi0, pi1;
-      vertex_range(ix * cell_m, (ix + 1) * cell_m, wx0, c, w.nx(), &i0, &i1);
-      if (i1 < i0 || j1 < j0) continue;
-      // The plane the drone would rest on: through the ground (not obstacle) vertices of the
-      // (2·pr + 1)² cells around this one.
-      vertex_range((ix - pr) * cell_m, (ix + pr + 1) * cell_m, wx0, c, w.nx(), &pi0, &pi1);
-      const Plane plane = fit_plane(w, pi0, pi1, pj0, pj1, /*skip_obstacles=*/true);
-      const RegionVerdict v = judge_region(w, i0, i1, j0, j1, plane, tan_max, max_roughness_m);
+      bool valid = false;
+      const RegionVerdict v =
+          judge_cell_of(w, m.ix0 + col, iy, cell_m, pr, tan_max, max_roughness_m, &valid);
+      if (!valid) continue;
       const std::size_t idx = static_cast<std::size_t>(r) * m.cols + col;
       m.safe[idx] = v.safe ? 1 : 0;
       m.cls[idx] = v.dominant_class;

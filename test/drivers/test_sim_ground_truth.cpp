@@ -175,6 +175,30 @@ TEST(SimGroundTruth, FitsEachCellsPlaneOverTheDronesFootprint) {
   EXPECT_LE(footprint_unsafe, cells / 50);
 }
 
+// judge_cell is the map's own test, cell by cell, and reports why a cell fails.
+TEST(SimGroundTruth, JudgesOneCellAsTheMapDoes) {
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(hand_made(), &sim).is_ok());
+  for (int radius : {0, 1}) {
+    const GroundTruthMap gt = sim->ground_truth(0.1, 15.0, 0.05, radius);
+    int differ = 0;
+    for (int iy = -1; iy <= gt.rows; ++iy)
+      for (int ix = -1; ix <= gt.cols; ++ix)
+        differ += sim->judge_cell(ix, iy, 0.1, 15.0, 0.05, radius).safe != gt.is_safe_cell(ix, iy);
+    EXPECT_EQ(differ, 0) << "radius " << radius;
+  }
+  // The 25 deg ramp fails on slope, the 0.4 m bumps on roughness, the box on its class test.
+  const auto steep = sim->judge_cell(80, 45);
+  EXPECT_FALSE(steep.safe);
+  EXPECT_NEAR(steep.slope_deg, 25.0, 0.5);
+  const auto rough = sim->judge_cell(30, 45);
+  EXPECT_FALSE(rough.safe);
+  EXPECT_GT(rough.roughness_m, 0.05);
+  EXPECT_FALSE(sim->judge_cell(20, 20).classes_ok);
+  EXPECT_TRUE(sim->judge_cell(5, 55).safe);
+  EXPECT_FALSE(sim->judge_cell(-3, 10).safe);  // outside the world
+}
+
 TEST(SimGroundTruth, WallsAreUnsafeAndTheMapRoundTrips) {
   Scenario s = flat_scenario();
   s.world.walls = true;

@@ -123,6 +123,11 @@ class Simulator {
   };
   PatchVerdict judge_patch(double x0_m, double y0_m, double x1_m, double y1_m,
                            double max_slope_deg = 15.0, double max_roughness_m = 0.05) const;
+  // The per-cell truth's verdict on cell (ix, iy) of a cell_m grid, with the slope of its
+  // plane and the largest residual of its own samples: ground_truth() is this for every cell.
+  // `alight eval sites --cells` uses it to say which test a cell fails.
+  PatchVerdict judge_cell(int ix, int iy, double cell_m = 0.1, double max_slope_deg = 15.0,
+                          double max_roughness_m = 0.05, int plane_radius_cells = 1) const;
 
   // The flight's closest approach to the world below it: over every true pose, the pose's
   // height minus the highest terrain or obstacle point within radius_m (horizontally) of it,
