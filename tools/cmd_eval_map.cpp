@@ -204,11 +204,12 @@ int eval_sites(int argc, char** argv) {
   // --cells: every distinct cell of the patches, judged by the per-cell truth at both plane
   // radii; a cell unsafe at radius 0 is put in one bin by the tests it fails.
   struct CellCounts {
-    int distinct = 0, unsafe_r1 = 0, unsafe_r0 = 0;
+    int unsafe_r1 = 0, unsafe_r0 = 0;
     int r0_class = 0, r0_slope_only = 0, r0_roughness_only = 0, r0_slope_and_roughness = 0;
     double r0_max_slope_deg = 0, r0_max_roughness_m = 0;  // over the r0-unsafe terrain cells
   } cc;
   std::string cell_list;
+  std::size_t distinct_cells = 0;
   if (cells) {
     std::set<std::pair<int, int>> seen;
     for (const auto& [box, p] : patches) {
@@ -216,18 +217,18 @@ int eval_sites(int argc, char** argv) {
       for (int iy = y0; iy <= y1; ++iy)
         for (int ix = x0; ix <= x1; ++ix) seen.insert({ix, iy});
     }
+    distinct_cells = seen.size();
     for (const auto& [ix, iy] : seen) {
-      ++cc.distinct;
       const auto r1 = sim->judge_cell(ix, iy, cell_size_m, max_slope_deg, max_roughness_m, 1);
       const auto r0 = sim->judge_cell(ix, iy, cell_size_m, max_slope_deg, max_roughness_m, 0);
       if (!r1.safe) {
         ++cc.unsafe_r1;
         char buf[200];
         std::snprintf(buf, sizeof(buf),
-                      "  cell (%d, %d): %s, 0.3 m plane slope %.2f deg, residual %.2f cm; own "
+                      "  cell (%d, %d): %s, %.1f m plane slope %.2f deg, residual %.2f cm; own "
                       "plane slope %.2f deg\n",
-                      ix, iy, r1.classes_ok ? "terrain" : "obstacle or unsafe class", r1.slope_deg,
-                      100 * r1.roughness_m, r0.slope_deg);
+                      ix, iy, r1.classes_ok ? "terrain" : "obstacle or unsafe class",
+                      3 * cell_size_m, r1.slope_deg, 100 * r1.roughness_m, r0.slope_deg);
         cell_list += buf;
       }
       if (r0.safe) continue;
@@ -251,11 +252,11 @@ int eval_sites(int argc, char** argv) {
         messages, patches.size(), unsafe, unsafe_messages, with_false_safe_cells);
     if (cells)
       std::printf(
-          ", \"cells\": {\"distinct\": %d, \"unsafe_radius1\": %d, \"unsafe_radius0\": %d, "
+          ", \"cells\": {\"distinct\": %zu, \"unsafe_radius1\": %d, \"unsafe_radius0\": %d, "
           "\"radius0_class_or_obstacle\": %d, \"radius0_slope_only\": %d, "
           "\"radius0_roughness_only\": %d, \"radius0_slope_and_roughness\": %d, "
           "\"radius0_max_slope_deg\": %.3f, \"radius0_max_roughness_m\": %.4f}",
-          cc.distinct, cc.unsafe_r1, cc.unsafe_r0, cc.r0_class, cc.r0_slope_only,
+          distinct_cells, cc.unsafe_r1, cc.unsafe_r0, cc.r0_class, cc.r0_slope_only,
           cc.r0_roughness_only, cc.r0_slope_and_roughness, cc.r0_max_slope_deg,
           cc.r0_max_roughness_m);
     std::printf("}\n");
@@ -267,9 +268,9 @@ int eval_sites(int argc, char** argv) {
     std::fputs(unsafe_list.c_str(), stdout);
     if (cells) {
       std::printf(
-          "%d distinct cells in the patches: %d unsafe by the per-cell truth (radius 1), %d by "
+          "%zu distinct cells in the patches: %d unsafe by the per-cell truth (radius 1), %d by "
           "the radius-0 truth\n",
-          cc.distinct, cc.unsafe_r1, cc.unsafe_r0);
+          distinct_cells, cc.unsafe_r1, cc.unsafe_r0);
       std::printf(
           "  radius 0: %d obstacle or unsafe class, %d slope only, %d roughness only, %d both; "
           "terrain: slope up to %.1f deg, residual up to %.2f cm\n",

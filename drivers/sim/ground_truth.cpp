@@ -109,6 +109,19 @@ RegionVerdict judge_region(const sim::World& w, int i0, int i1, int j0, int j1, 
   return v;
 }
 
+double tan_of_deg(double deg) {
+  return std::tan(deg * 3.14159265358979323846 / 180.0);
+}
+
+Simulator::PatchVerdict to_patch_verdict(const RegionVerdict& v) {
+  Simulator::PatchVerdict p;
+  p.safe = v.safe;
+  p.classes_ok = v.classes_ok;
+  p.slope_deg = v.slope_deg;
+  p.roughness_m = v.roughness_m;
+  return p;
+}
+
 // Height-map vertex range [k0, k1] whose coordinate lies in [lo, hi), clamped to [0, n).
 void vertex_range(double lo, double hi, double origin, double step, int n, int* k0, int* k1) {
   *k0 = std::max(0, static_cast<int>(std::ceil((lo - origin) / step - 1e-6)));
@@ -140,15 +153,9 @@ Simulator::PatchVerdict Simulator::judge_cell(int ix, int iy, double cell_m, dou
                                               int plane_radius_cells) const {
   bool valid = false;
   const RegionVerdict v = judge_cell_of(*world_, ix, iy, cell_m, std::max(0, plane_radius_cells),
-                                        std::tan(max_slope_deg * 3.14159265358979323846 / 180.0),
-                                        max_roughness_m, &valid);
-  PatchVerdict p;
-  if (!valid) return p;  // outside the world: unsafe
-  p.safe = v.safe;
-  p.classes_ok = v.classes_ok;
-  p.slope_deg = v.slope_deg;
-  p.roughness_m = v.roughness_m;
-  return p;
+                                        tan_of_deg(max_slope_deg), max_roughness_m, &valid);
+  if (!valid) return PatchVerdict{};  // outside the world: unsafe
+  return to_patch_verdict(v);
 }
 
 GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg, double max_roughness_m,
@@ -168,7 +175,7 @@ GroundTruthMap Simulator::ground_truth(double cell_m, double max_slope_deg, doub
   m.rows = static_cast<int>(std::ceil(wy1 / cell_m - 1e-9)) - m.iy0;
   m.safe.assign(static_cast<std::size_t>(m.cols) * m.rows, 0);
   m.cls.assign(m.safe.size(), static_cast<std::uint8_t>(SemanticClass::kUnknown));
-  const double tan_max = std::tan(max_slope_deg * 3.14159265358979323846 / 180.0);
+  const double tan_max = tan_of_deg(max_slope_deg);
   for (int r = 0; r < m.rows; ++r) {
     const int iy = m.iy0 + m.rows - 1 - r;
     for (int col = 0; col < m.cols; ++col) {
@@ -190,16 +197,10 @@ Simulator::PatchVerdict Simulator::judge_patch(double x0_m, double y0_m, double 
   int i0, i1, j0, j1;
   vertex_range(x0_m, x1_m, w.x0(), w.cell_m(), w.nx(), &i0, &i1);
   vertex_range(y0_m, y1_m, w.y0(), w.cell_m(), w.ny(), &j0, &j1);
-  PatchVerdict p;
-  if (i1 < i0 || j1 < j0) return p;  // outside the world: unsafe
-  const RegionVerdict v =
-      judge_region(w, i0, i1, j0, j1, fit_plane(w, i0, i1, j0, j1, /*skip_obstacles=*/false),
-                   std::tan(max_slope_deg * 3.14159265358979323846 / 180.0), max_roughness_m);
-  p.safe = v.safe;
-  p.classes_ok = v.classes_ok;
-  p.slope_deg = v.slope_deg;
-  p.roughness_m = v.roughness_m;
-  return p;
+  if (i1 < i0 || j1 < j0) return PatchVerdict{};  // outside the world: unsafe
+  return to_patch_verdict(judge_region(w, i0, i1, j0, j1,
+                                       fit_plane(w, i0, i1, j0, j1, /*skip_obstacles=*/false),
+                                       tan_of_deg(max_slope_deg), max_roughness_m));
 }
 
 Status write_ground_truth(const GroundTruthMap& m, const std::string& dir) {
