@@ -7,6 +7,7 @@
 #include <limits>
 #include <vector>
 
+#include "alight/kernels/moving_least_squares.hpp"
 #include "alight/types.hpp"
 
 namespace alight::stages {
@@ -23,7 +24,7 @@ struct LatticeSquare {  // one stride × stride square of the block lattice
 
 }  // namespace
 
-Status assess_survey(const kernels::PointCloud& cloud_W, const SurveyAssessConfig& config,
+Status assess_survey(const kernels::PointCloud& input_W, const SurveyAssessConfig& config,
                      kernels::GridMap* grid, SurveyAssessStats* stats,
                      const std::function<void(std::uint64_t, std::uint64_t)>& progress) {
   if (grid == nullptr || !grid->configured())
@@ -31,13 +32,30 @@ Status assess_survey(const kernels::PointCloud& cloud_W, const SurveyAssessConfi
   if (!(config.block_m >= 0.5 && config.block_m <= 1000.0))
     return Status::make(StatusCode::kOutOfRange, "assess_survey: block_m %g outside [0.5, 1000]",
                         config.block_m);
+  if (!(config.mls_radius_m >= 0.0 && config.mls_radius_m <= 10.0))
+    return Status::make(StatusCode::kOutOfRange, "assess_survey: mls_radius_m %g outside [0, 10]",
+                        config.mls_radius_m);
   PlanesStage planes;
   ALIGHT_RETURN_IF_ERROR(planes.configure(config.planes));
   SurveyAssessStats st;
+  for (std::size_t i = 0; i < input_W.size(); ++i)
+    st.points_nonfinite += input_W.is_finite(i) ? 0 : 1;
+  kernels::PointCloud smoothed;
+  if (config.mls_radius_m > 0.0) {
+    kernels::MovingLeastSquares mls;
+    kernels::MovingLeastSquaresConfig mc;
+    mc.search_radius_m = config.mls_radius_m;
+    mc.polynomial_order = 2;
+    mc.use_parallel = true;
+    ALIGHT_RETURN_IF_ERROR(mls.configure(mc, input_W.size()));
+    ALIGHT_RETURN_IF_ERROR(mls.run(input_W, smoothed));
+    st.points_unsmoothed = input_W.size() - st.points_nonfinite - smoothed.size();
+  }
+  const kernels::PointCloud& cloud_W = config.mls_radius_m > 0.0 ? smoothed : input_W;
   const double stride = 0.5 * config.block_m;
   const bool labelled = config.use_labels && cloud_W.has_label;
   const std::size_t n = cloud_W.size();
-  st.points = n;
+  st.points = input_W.size();
 
   // Each finite point, keyed by its lattice square; sorted so that a block's four squares are
   // found by binary search.
@@ -49,10 +67,7 @@ Status assess_survey(const kernels::PointCloud& cloud_W, const SurveyAssessConfi
   keyed.reserve(n);
   for (std::size_t i = 0; i < n; ++i) {
     const double x = cloud_W.x[i] + cloud_W.origin_m.x(), y = cloud_W.y[i] + cloud_W.origin_m.y();
-    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(cloud_W.z[i])) {
-      ++st.points_nonfinite;
-      continue;
-    }
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(cloud_W.z[i])) continue;
     keyed.push_back({{static_cast<std::int64_t>(std::floor(x / stride)),
                       static_cast<std::int64_t>(std::floor(y / stride))},
                      static_cast<std::uint32_t>(i)});

@@ -40,7 +40,7 @@ int assess_main(int argc, char** argv) {
       "of unsafe classes are unsafe evidence. A cell is safe only if every block that sees it\n"
       "calls it safe.");
   std::string cloud_path, out_path, save_path;
-  double cell_size_m = 0.1, block_m = 4.0, drone_diameter_m = 0.27;
+  double cell_size_m = 0.1, block_m = 4.0, drone_diameter_m = 0.27, mls_radius_m = 0.0;
   double drone_x = NAN, drone_y = NAN, drone_z = 0.0;
   alight::stages::PlanesStage::Config pc;
   int scale = 4;
@@ -59,6 +59,9 @@ int assess_main(int argc, char** argv) {
   a.option("--max-planes", "N", "planes extracted per block", &pc.max_planes);
   a.option("--drone-diameter-m", "M", "drone diameter (patch side = 1.85 x this)",
            &drone_diameter_m);
+  a.option("--mls-radius-m", "M",
+           "smooth the cloud first with MLS of this radius (0: off; for noisy surveys)",
+           &mls_radius_m);
   a.flag("--ignore-labels", "treat every point as a safe-class point", &ignore_labels);
   a.option("--out", "PNG", "map image with the best site", &out_path);
   a.option("--scale", "PX", "pixels per cell in the image", &scale);
@@ -123,6 +126,7 @@ int assess_main(int argc, char** argv) {
   sc.block_m = block_m;
   sc.planes = pc;
   sc.use_labels = !ignore_labels;
+  sc.mls_radius_m = mls_radius_m;
   alight::stages::SurveyAssessStats st;
   const bool progress = !json && isatty(STDERR_FILENO);
   auto show = [&](std::uint64_t done, std::uint64_t total) {
@@ -186,12 +190,14 @@ int assess_main(int argc, char** argv) {
   if (json) {
     std::printf(
         "{\"cloud\": \"%s\", \"points\": %llu, \"points_nonfinite\": %llu, "
-        "\"points_unsafe_class\": %llu, \"blocks\": %llu, \"blocks_subsampled\": %llu, "
+        "\"points_unsmoothed\": %llu, \"mls_radius_m\": %.4f, \"points_unsafe_class\": %llu, "
+        "\"blocks\": %llu, \"blocks_subsampled\": %llu, "
         "\"planes_accepted\": %llu, \"planes_rejected\": %llu, \"cell_size_m\": %.4f, "
         "\"cells_known\": %lld, \"cells_safe\": %lld, \"points_refused\": %llu, "
         "\"seconds\": %.3f, \"site\": ",
         cloud_path.c_str(), static_cast<unsigned long long>(st.points),
         static_cast<unsigned long long>(st.points_nonfinite),
+        static_cast<unsigned long long>(st.points_unsmoothed), mls_radius_m,
         static_cast<unsigned long long>(st.points_unsafe_class),
         static_cast<unsigned long long>(st.blocks),
         static_cast<unsigned long long>(st.blocks_subsampled),
@@ -214,6 +220,9 @@ int assess_main(int argc, char** argv) {
               static_cast<unsigned long long>(st.points),
               static_cast<unsigned long long>(st.points_nonfinite),
               static_cast<unsigned long long>(st.points_unsafe_class));
+  if (mls_radius_m > 0.0)
+    std::printf("  smoothed MLS radius %.3f m (%llu points with too few neighbours dropped)\n",
+                mls_radius_m, static_cast<unsigned long long>(st.points_unsmoothed));
   std::printf("  blocks   %llu of %.1f m (%llu thinned); planes %llu landable, %llu not\n",
               static_cast<unsigned long long>(st.blocks), block_m,
               static_cast<unsigned long long>(st.blocks_subsampled),

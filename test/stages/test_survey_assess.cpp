@@ -153,6 +153,38 @@ TEST(SurveyAssess, NonFinitePointsAreDroppedAndCounted) {
   EXPECT_EQ(a.stats.safe_evidence + a.stats.unsafe_evidence, 4u * (a.stats.points - 2));
 }
 
+// 3 cm of Gaussian height noise on the floor (deterministic): without smoothing, a sample
+// beyond 5 cm somewhere in a cell keeps it unsafe (over a fifth of the cells); MLS smoothing first
+// recovers the floor (over 99 %).
+TEST(SurveyAssess, SmoothingRecoversANoisyFloor) {
+  PointCloud c = survey_cloud(true);
+  std::uint64_t state = 12345;
+  auto uniform = [&state] {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return ((state >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+  };
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    const double g = std::sqrt(-2.0 * std::log(uniform())) * std::cos(2.0 * M_PI * uniform());
+    c.z[i] += static_cast<float>(0.03 * g);
+  }
+  Assessed raw, smooth;
+  assess(c, true, &raw);
+  GridMap::Config gc;
+  gc.max_tiles = 64;
+  gc.max_points_per_frame = static_cast<std::int32_t>(2 * kMaxCloudPoints);
+  ASSERT_TRUE(smooth.grid.configure(gc).is_ok());
+  SurveyAssessConfig sc;
+  sc.mls_radius_m = 0.15;
+  ASSERT_TRUE(assess_survey(c, sc, &smooth.grid, &smooth.stats).is_ok());
+  EXPECT_EQ(smooth.stats.points_unsmoothed, 0u);
+  int cells = 0;
+  const int raw_safe = count_safe(raw.grid, 0.0, 2.5, 4.9, 3.8, &cells);
+  const int smooth_safe = count_safe(smooth.grid, 0.0, 2.5, 4.9, 3.8, &cells);
+  EXPECT_LT(raw_safe, cells * 8 / 10);
+  EXPECT_GE(smooth_safe, cells - cells / 100);                        // 634 of 637 when written
+  EXPECT_EQ(count_safe(smooth.grid, 1.5, 1.5, 2.1, 2.1, &cells), 0);  // the box stays unsafe
+}
+
 TEST(SurveyAssess, RejectsAnUnconfiguredGridAndABadBlockSize) {
   GridMap g;
   SurveyAssessStats st;

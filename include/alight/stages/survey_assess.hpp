@@ -18,6 +18,12 @@
 //            (≥ 0.95, safe) and three safe plus one unsafe leave it at 0.895: a cell is safe
 //            only if every block that sees it calls it safe. Cells on a block boundary are
 //            seen by up to nine blocks; unsafe still wins within each one.
+//   Smooth   optional (mls_radius_m > 0): the whole cloud is first projected by the MLS kernel
+//            (order 2, the mls stage's method), as the live pipeline smooths stereo points
+//            before its plane test. With one block's unsafe points winning over its safe
+//            ones in a cell, one noisy sample beyond 0.05 m is enough to keep a cell unsafe:
+//            2 cm of height noise costs the halls ~4 points of accuracy without smoothing.
+//            Points with fewer than 3 neighbours are dropped (points_unsmoothed).
 //   Limits   a block with more than kMaxCloudPoints points keeps every k-th of them (counted
 //            in blocks_subsampled). Non-finite points are dropped and counted. The grid
 //            refuses points beyond its tile pool (GridMap::points_refused).
@@ -38,12 +44,14 @@ namespace alight::stages {
 struct SurveyAssessConfig {
   double block_m = 4.0;  // block side; neighbouring blocks overlap by half
   PlanesStage::Config planes;
-  bool use_labels = true;  // honour a label field when the cloud has one
+  bool use_labels = true;     // honour a label field when the cloud has one
+  double mls_radius_m = 0.0;  // > 0: smooth with MLS of this radius first
 };
 
 struct SurveyAssessStats {
   std::uint64_t points = 0;               // points read
   std::uint64_t points_nonfinite = 0;     // dropped
+  std::uint64_t points_unsmoothed = 0;    // dropped by MLS (fewer than 3 neighbours)
   std::uint64_t points_unsafe_class = 0;  // labelled with a class that is not safe
   std::uint64_t blocks = 0;               // blocks holding at least one point
   std::uint64_t blocks_subsampled = 0;    // blocks thinned to kMaxCloudPoints
