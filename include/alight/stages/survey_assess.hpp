@@ -27,8 +27,9 @@
 //   Limits   a block with more than kMaxCloudPoints points keeps every k-th of them (counted
 //            in blocks_subsampled). Non-finite points are dropped and counted. The grid
 //            refuses points beyond its tile pool (GridMap::points_refused).
-//   Memory   allocates (an offline tool): the block index (8 B per point and per occupied
-//            lattice square) and one frame's buffers of kMaxCloudPoints points.
+//   Memory   allocates (an offline tool): the block index (24 B per point, 16 B per occupied
+//            lattice square), one frame's buffers of kMaxCloudPoints points and, when smoothing,
+//            the smoothed copy of the cloud.
 #pragma once
 
 #include <cstdint>
