@@ -1,11 +1,18 @@
-// One hop through the engine (source -> stage -> sink, in several thread layouts) and the
-// cost of one trace event.
+// One hop through the engine (source -> stage -> sink, in several thread layouts), the cost of
+// one trace event, and how often the machine itself takes a core away from a spinning thread
+// (BM_PlatformHiccups: the floor under any hop's tail on this machine).
 //
 //   build/bench/engine/bench_engine_hop --benchmark_repetitions=5
 //       --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
+#include <pthread.h>
+#include <sched.h>
+#include <time.h>
+
+#include <algorithm>
 #include <cstdio>
+#include <vector>
 
 #include "alight/engine/runtime.hpp"
 #include "alight/engine/testing_stages.hpp"
@@ -131,6 +138,61 @@ void BM_TraceEventOff(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_TraceEventOff);
+
+// A thread pinned to one core (Arg; core 1 is the consumers' core above) reads CLOCK_MONOTONIC in a
+// tight loop for one second and records every gap between two reads longer than 5 µs: time the core
+// was not running it (an interrupt, the kernel, or, in a VM, the hypervisor running something
+// else). A frame that arrives during a gap g waits until the gap ends, so even a consumer that
+// spins and costs nothing is late by more than 50 µs for a fraction sum(max(0, g - 50 µs)) / 1 s
+// of the arrival times: late50_pct. When it reaches 1 %, no layout can hold a hop's p99 at
+// 50 µs on that core. Counters: gaps over 10 and 50 µs, the largest gap, late50_pct.
+void BM_PlatformHiccups(benchmark::State& state) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  CPU_SET(static_cast<int>(state.range(0)), &set);
+  cpu_set_t old;
+  pthread_getaffinity_np(pthread_self(), sizeof(old), &old);
+  if (pthread_setaffinity_np(pthread_self(), sizeof(set), &set) != 0)
+    state.SkipWithError("cannot pin to the core");
+  std::vector<double> gaps_us;
+  gaps_us.reserve(1 << 20);
+  auto now_ns = [] {
+    timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return static_cast<std::int64_t>(t.tv_sec) * 1000000000 + t.tv_nsec;
+  };
+  double span_s = 0;
+  for (auto _ : state) {
+    gaps_us.clear();
+    const std::int64_t start = now_ns();
+    std::int64_t prev = start, t = start;
+    while ((t = now_ns()) - start < 1000000000) {
+      if (t - prev > 5000 && gaps_us.size() < gaps_us.capacity())
+        gaps_us.push_back(static_cast<double>(t - prev) * 1e-3);
+      prev = t;
+    }
+    span_s = static_cast<double>(t - start) * 1e-9;
+  }
+  pthread_setaffinity_np(pthread_self(), sizeof(old), &old);
+  double late_us = 0, longest = 0;
+  int over10 = 0, over50 = 0;
+  for (double g : gaps_us) {
+    late_us += std::max(0.0, g - 50.0);
+    longest = std::max(longest, g);
+    over10 += g > 10.0;
+    over50 += g > 50.0;
+  }
+  state.counters["gaps_10us"] = over10;
+  state.counters["gaps_50us"] = over50;
+  state.counters["max_gap_us"] = longest;
+  state.counters["late50_pct"] = span_s > 0 ? 100.0 * late_us * 1e-6 / span_s : 0.0;
+}
+BENCHMARK(BM_PlatformHiccups)
+    ->ArgName("core")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1);
 
 }  // namespace
 }  // namespace alight::engine
