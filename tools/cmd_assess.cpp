@@ -84,6 +84,18 @@ int assess_main(int argc, char** argv) {
     std::fprintf(stderr, "alight assess: --scale must be in [1, 64]\n");
     return 2;
   }
+  if (!(pc.max_slope_deg >= 0.0 && pc.max_slope_deg <= 90.0) ||
+      !(pc.distance_threshold_m > 0.0 && pc.distance_threshold_m <= 10.0) ||
+      !(pc.min_plane_extent_m >= 0.0 && pc.min_plane_extent_m <= 100.0) || pc.max_planes < 1 ||
+      pc.max_planes > static_cast<int>(alight::stages::PlanesStage::kMaxPlanes) ||
+      !(drone_diameter_m > 0.0 && drone_diameter_m <= 10.0)) {
+    std::fprintf(stderr,
+                 "alight assess: need 0 <= --max-slope-deg <= 90, 0 < --distance-threshold-m "
+                 "<= 10, 0 <= --min-plane-extent-m <= 100, 1 <= --max-planes <= %zu, 0 < "
+                 "--drone-diameter-m <= 10\n",
+                 alight::stages::PlanesStage::kMaxPlanes);
+    return 2;
+  }
   const auto t0 = std::chrono::steady_clock::now();
   alight::kernels::PointCloud cloud;
   if (Status s = alight::kernels::read_pcd(cloud_path, cloud); !s) {

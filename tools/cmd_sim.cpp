@@ -49,17 +49,9 @@ int sim_main(int argc, char** argv) {
     return 2;
   }
   Scenario scenario;
-  if (scenario_arg.rfind("random:", 0) == 0) {
-    char* end = nullptr;
-    const unsigned long long seed = std::strtoull(scenario_arg.c_str() + 7, &end, 10);
-    if (*end != '\0' || end == scenario_arg.c_str() + 7) {
-      std::fprintf(stderr, "alight sim: '%s': expected random:SEED\n", scenario_arg.c_str());
-      return 2;
-    }
-    scenario = random_scenario(seed);
-  } else if (Status s = load_scenario(scenario_arg, &scenario); !s) {
+  if (Status s = scenario_from_argument(scenario_arg, &scenario); !s) {
     std::fprintf(stderr, "alight sim: %s\n", s.message());
-    return 1;
+    return scenario_arg.rfind("random:", 0) == 0 ? 2 : 1;  // a bad seed is a usage error
   }
   const auto t_start = std::chrono::steady_clock::now();
   std::unique_ptr<Simulator> sim;

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -443,6 +444,17 @@ Status load_scenario(const std::string& path, Scenario* out) {
   std::stringstream ss;
   ss << in.rdbuf();
   return parse_scenario(ss.str(), path, out);
+}
+
+Status scenario_from_argument(const std::string& arg, Scenario* out) {
+  if (arg.rfind("random:", 0) != 0) return load_scenario(arg, out);
+  const char* digits = arg.c_str() + 7;
+  char* end = nullptr;
+  const unsigned long long seed = std::strtoull(digits, &end, 10);
+  if (end == digits || *end != '\0')
+    return Status::make(StatusCode::kInvalidArgument, "'%s': expected random:SEED", arg.c_str());
+  *out = random_scenario(seed);
+  return Status::ok();
 }
 
 }  // namespace alight::drivers

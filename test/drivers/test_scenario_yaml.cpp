@@ -124,5 +124,22 @@ TEST(ScenarioYaml, RandomKeyUsesTheGenerator) {
   EXPECT_EQ(s.path.altitude_m, 3.5);
 }
 
+TEST(ScenarioArgument, ReadsRandomSeedsAndFiles) {
+  Scenario s;
+  ASSERT_TRUE(scenario_from_argument("random:42", &s).is_ok());
+  EXPECT_EQ(s.name, random_scenario(42).name);
+  EXPECT_EQ(s.seed, 42u);
+  for (const char* bad : {"random:", "random:x", "random:4x"}) {
+    const Status st = scenario_from_argument(bad, &s);
+    EXPECT_EQ(st.code(), StatusCode::kInvalidArgument) << bad;
+    EXPECT_NE(std::string(st.message()).find(bad), std::string::npos) << st.message();
+  }
+  ASSERT_TRUE(scenario_from_argument(
+                  std::string(ALIGHT_SOURCE_DIR) + "/graphs/scenarios/outdoor_field.yaml", &s)
+                  .is_ok());
+  EXPECT_EQ(s.name, "outdoor_field");
+  EXPECT_EQ(scenario_from_argument("/nonexistent.yaml", &s).code(), StatusCode::kNotFound);
+}
+
 }  // namespace
 }  // namespace alight::drivers

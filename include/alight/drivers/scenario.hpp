@@ -210,6 +210,10 @@ Status parse_scenario(const std::string& yaml_text, const std::string& source_na
 // mount; a lawnmower or figure-8 path. Used to render training sets for segmentation.
 Scenario random_scenario(std::uint64_t seed);
 
+// A command-line scenario argument: "random:SEED" (random_scenario) or a scenario file
+// (load_scenario). kInvalidArgument names a malformed seed.
+Status scenario_from_argument(const std::string& arg, Scenario* out);
+
 // Lower-case names used in YAML and in dataset metadata.
 bool parse_class_name(const std::string& name, SemanticClass* out);
 
