@@ -208,7 +208,7 @@ void Runtime::thread_main(int gi) {
     }
     was_idle = true;
     if (!predict) {
-      g.wake->wait(epoch, next_wake, spin_ns);
+      g.wake->wait(epoch, next_wake, spin_ns, &ts.stalls);
       continue;
     }
     // Sleep through the gap (a source's own tick may end it sooner), spin around the
@@ -220,7 +220,7 @@ void Runtime::thread_main(int gi) {
     if (plan.sleep_until > 0)
       seen_spinning = g.wake->wait(epoch, deadline, 0);
     else
-      seen_spinning = g.wake->wait(epoch, next_wake, plan.spin_ns);
+      seen_spinning = g.wake->wait(epoch, next_wake, plan.spin_ns, &ts.stalls);
   }
   Trace::detach_this_thread();
   threads_running_.fetch_sub(1, std::memory_order_acq_rel);
@@ -510,6 +510,16 @@ void Runtime::build_summary(TimeNs wall_ns) {
     es.dropped_unmatched = e->dropped_unmatched.load();
     es.max_depth = e->max_depth.load();
     r.edges.push_back(es);
+  }
+  for (const auto& ts : thread_states_) {
+    ThreadSummary t;
+    t.name = ts->group.name;
+    t.core = ts->group.core;
+    t.spin_s = ts->stalls.spun_ns / 1e9;
+    t.spin_stalls = ts->stalls.count;
+    t.longest_stall_ms = ts->stalls.longest_ns / 1e6;
+    t.stall_excess_ms = ts->stalls.excess_ns / 1e6;
+    r.threads.push_back(t);
   }
   r.e2e_count = e2e.count();
   r.e2e_p50_ms = e2e.percentile(0.5) / 1e6;

@@ -39,6 +39,15 @@ std::string RunSummary::to_table() const {
                   static_cast<unsigned long long>(e.capacity), e.policy.c_str());
     os << line;
   }
+  for (const auto& t : threads) {
+    if (t.spin_s <= 0) continue;
+    std::snprintf(line, sizeof(line),
+                  "thread %s spun %.2f s: %llu stalls over 50 us (longest %.3f ms, %.3f ms past "
+                  "50 us in all)\n",
+                  t.name.c_str(), t.spin_s, static_cast<unsigned long long>(t.spin_stalls),
+                  t.longest_stall_ms, t.stall_excess_ms);
+    os << line;
+  }
   std::snprintf(line, sizeof(line),
                 "end to end: %llu frames, p50 %.3f ms, p90 %.3f ms, p99 %.3f ms, max %.3f ms\n",
                 static_cast<unsigned long long>(e2e_count), e2e_p50_ms, e2e_p90_ms, e2e_p99_ms,
@@ -110,6 +119,14 @@ std::string RunSummary::to_json() const {
                           {"dropped_overflow", e.dropped_overflow},
                           {"dropped_unmatched", e.dropped_unmatched},
                           {"max_depth", e.max_depth}});
+  j["threads"] = nlohmann::ordered_json::array();
+  for (const auto& t : threads)
+    j["threads"].push_back({{"thread", t.name},
+                            {"core", t.core},
+                            {"spin_s", t.spin_s},
+                            {"spin_stalls_over_50us", t.spin_stalls},
+                            {"longest_stall_ms", t.longest_stall_ms},
+                            {"stall_excess_ms", t.stall_excess_ms}});
   j["end_to_end_ms"] = {{"count", e2e_count},
                         {"p50", e2e_p50_ms},
                         {"p90", e2e_p90_ms},

@@ -40,7 +40,7 @@ void BM_OneHopLatency(benchmark::State& state) {
   const double spin_us = static_cast<double>(state.range(1));
   const int priority = static_cast<int>(state.range(2));
   const bool predicted = state.range(3) != 0;
-  double p50 = 0, p99 = 0, frames = 0;
+  double p50 = 0, p99 = 0, frames = 0, stalls = 0, stall_excess_ms = 0, spun_s = 0;
   bool fifo_refused = false;
   for (auto _ : state) {
     GraphSpec spec;
@@ -89,12 +89,24 @@ void BM_OneHopLatency(benchmark::State& state) {
     p50 = rt.summary().e2e_p50_ms * 1e3;
     p99 = rt.summary().e2e_p99_ms * 1e3;
     frames = static_cast<double>(rt.summary().e2e_count);
+    stalls = stall_excess_ms = spun_s = 0;
+    for (const auto& t : rt.summary().threads) {
+      stalls += static_cast<double>(t.spin_stalls);
+      stall_excess_ms += t.stall_excess_ms;
+      spun_s += t.spin_s;
+    }
     for (const auto& warning : rt.summary().warnings)
       fifo_refused |= warning.find("SCHED_FIFO") != std::string::npos;
   }
   state.counters["p50_us"] = p50;
   state.counters["p99_us"] = p99;
   state.counters["frames"] = frames;
+  if (spun_s > 0) {
+    // What the spinning consumers saw of their core during this run (SpinStalls): the
+    // in-run counterpart of BM_PlatformHiccups' late50_pct.
+    state.counters["spin_stalls"] = stalls;
+    state.counters["spin_late50_pct"] = 100.0 * stall_excess_ms * 1e-3 / spun_s;
+  }
   if (priority > 0) state.SetLabel(fifo_refused ? "SCHED_FIFO refused" : "SCHED_FIFO");
 }
 BENCHMARK(BM_OneHopLatency)

@@ -4,6 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <pthread.h>
+#include <signal.h>
+#include <time.h>
+
 #include <atomic>
 #include <thread>
 
@@ -107,6 +111,65 @@ TEST(Notifier, WaitReportsWhetherItsSpinSawTheChange) {
   n.wait(before, 0, 0);
   other.join();
   EXPECT_NE(n.epoch(), before);
+}
+
+TEST(SpinStalls, CountsOnlyGapsOverFiftyMicroseconds) {
+  SpinStalls s;
+  s.gap(4 * kUs);
+  s.gap(50 * kUs);
+  EXPECT_EQ(s.count, 0u);
+  s.gap(80 * kUs);
+  s.gap(1'200 * kUs);
+  EXPECT_EQ(s.count, 2u);
+  EXPECT_EQ(s.longest_ns, 1'200 * kUs);
+  EXPECT_EQ(s.excess_ns, 30 * kUs + 1'150 * kUs);
+  SpinStalls t;
+  t.gap(60 * kUs);
+  t.spun_ns = 7;
+  s.add(t);
+  EXPECT_EQ(s.count, 3u);
+  EXPECT_EQ(s.longest_ns, 1'200 * kUs);
+  EXPECT_EQ(s.spun_ns, 7);
+}
+
+// A signal handler that sleeps takes the core away from the spinning thread, as an interrupt
+// or a hypervisor would: the spin must see the gap, also when the change arrives during it.
+void sleep_3ms(int) {
+  timespec t{0, 3'000'000};
+  while (nanosleep(&t, &t) != 0) {
+  }
+}
+
+TEST(Notifier, ASpinSeesTheTimeItsCoreWasTakenAway) {
+  struct sigaction sa {};
+  sa.sa_handler = sleep_3ms;
+  sigemptyset(&sa.sa_mask);
+  struct sigaction old {};
+  ASSERT_EQ(sigaction(SIGUSR1, &sa, &old), 0);
+  for (bool notify_during_stall : {false, true}) {
+    Notifier n;
+    SpinStalls stalls;
+    std::atomic<bool> spinning{false};
+    bool saw = false;
+    const std::uint32_t seen = n.epoch();
+    std::thread waiter([&] {
+      spinning = true;
+      saw = n.wait(seen, 0, 5'000'000 * kUs, &stalls);  // spins up to 5 s
+    });
+    while (!spinning.load()) std::this_thread::yield();
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    pthread_kill(waiter.native_handle(), SIGUSR1);
+    // During the handler's 3 ms sleep, or well after it.
+    std::this_thread::sleep_for(std::chrono::milliseconds(notify_during_stall ? 1 : 20));
+    n.notify();
+    waiter.join();
+    EXPECT_TRUE(saw) << notify_during_stall;
+    EXPECT_GE(stalls.count, 1u) << notify_during_stall;
+    EXPECT_GE(stalls.longest_ns, 3'000 * kUs) << notify_during_stall;
+    EXPECT_GE(stalls.excess_ns, 2'950 * kUs) << notify_during_stall;
+    EXPECT_GE(stalls.spun_ns, 3'000 * kUs) << notify_during_stall;
+  }
+  sigaction(SIGUSR1, &old, nullptr);
 }
 
 }  // namespace

@@ -18,6 +18,32 @@
 
 namespace alight::engine {
 
+// What a spinning thread saw of its own core: a stall is a gap of more than kStallNs between
+// two of its clock reads (taken every 64 pauses, normally 1-4 µs apart), time in which the
+// thread did not run: an interrupt, the kernel, or, in a VM, the hypervisor running something
+// else. A frame that arrives in a stall waits for its end however the graph is laid out, so
+// the count separates the machine's share of a latency tail from the engine's.
+struct SpinStalls {
+  static constexpr TimeNs kStallNs = 50'000;
+  std::uint64_t count = 0;  // stalls longer than kStallNs
+  TimeNs longest_ns = 0;
+  TimeNs excess_ns = 0;  // sum over stalls of (length - kStallNs)
+  TimeNs spun_ns = 0;    // time spent spinning
+  // Records the gap between two clock reads of a spin.
+  void gap(TimeNs g) {
+    if (g <= kStallNs) return;
+    ++count;
+    excess_ns += g - kStallNs;
+    if (g > longest_ns) longest_ns = g;
+  }
+  void add(const SpinStalls& o) {
+    count += o.count;
+    longest_ns = longest_ns > o.longest_ns ? longest_ns : o.longest_ns;
+    excess_ns += o.excess_ns;
+    spun_ns += o.spun_ns;
+  }
+};
+
 class Notifier {
  public:
   std::uint32_t epoch() const { return epoch_.load(std::memory_order_seq_cst); }
@@ -32,23 +58,46 @@ class Notifier {
   // Sleeps until notify() moves the epoch away from `seen`, or until the absolute monotonic
   // time deadline_ns (0 = no deadline). Spurious returns are allowed; callers rescan.
   // Returns true when the spin saw the change (the caller then knows when it happened).
-  bool wait(std::uint32_t seen, TimeNs deadline_ns, TimeNs spin_ns = 0) {
+  // `stalls`, when given, accumulates the stalls the spin saw (SpinStalls).
+  bool wait(std::uint32_t seen, TimeNs deadline_ns, TimeNs spin_ns = 0,
+            SpinStalls* stalls = nullptr) {
     // Optional bounded spin first: a frame that arrives within spin_ns is picked up without
     // the futex round trip (a few microseconds), at the cost of CPU while idle.
     if (spin_ns > 0) {
       timespec t0;
       clock_gettime(CLOCK_MONOTONIC, &t0);
-      const TimeNs end = static_cast<TimeNs>(t0.tv_sec) * kNsPerSec + t0.tv_nsec + spin_ns;
+      const TimeNs start = static_cast<TimeNs>(t0.tv_sec) * kNsPerSec + t0.tv_nsec;
+      const TimeNs end = start + spin_ns;
+      TimeNs last = start;
+      bool saw = false;
       for (int i = 0;; ++i) {
-        if (epoch_.load(std::memory_order_acquire) != seen) return true;
+        if (epoch_.load(std::memory_order_acquire) != seen) {
+          saw = true;
+          break;
+        }
         spin_pause();
         if ((i & 63) == 63) {
           timespec t;
           clock_gettime(CLOCK_MONOTONIC, &t);
           const TimeNs now = static_cast<TimeNs>(t.tv_sec) * kNsPerSec + t.tv_nsec;
+          if (stalls != nullptr) stalls->gap(now - last);
+          last = now;
           if (now >= end || (deadline_ns > 0 && now >= deadline_ns)) break;
         }
       }
+      if (stalls != nullptr) {
+        // One more read when the spin saw the change: a stall the frame arrived in ends here,
+        // and that is the stall that delayed it. (~20 ns through the vDSO.)
+        if (saw) {
+          timespec t;
+          clock_gettime(CLOCK_MONOTONIC, &t);
+          const TimeNs now = static_cast<TimeNs>(t.tv_sec) * kNsPerSec + t.tv_nsec;
+          stalls->gap(now - last);
+          last = now;
+        }
+        stalls->spun_ns += last - start;
+      }
+      if (saw) return true;
     }
     waiters_.fetch_add(1, std::memory_order_seq_cst);
     if (epoch_.load(std::memory_order_seq_cst) == seen) {

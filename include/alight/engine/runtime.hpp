@@ -59,6 +59,17 @@ struct EdgeSummary {
                 max_depth = 0;
 };
 
+// One thread (or thread group) of the run. Spin stalls are counted only while it spins
+// (idle_spin_us > 0): see SpinStalls in notifier.hpp.
+struct ThreadSummary {
+  std::string name;
+  int core = -1;
+  double spin_s = 0;              // time spent spinning while idle
+  std::uint64_t spin_stalls = 0;  // gaps over 50 µs in its spin: its core was taken away
+  double longest_stall_ms = 0;
+  double stall_excess_ms = 0;  // sum of (stall - 50 µs)
+};
+
 struct RunSummary {
   std::string graph;
   bool deterministic = false;
@@ -66,6 +77,7 @@ struct RunSummary {
   std::uint64_t frames = 0;  // frames emitted by the sources
   std::vector<NodeSummary> nodes;
   std::vector<EdgeSummary> edges;
+  std::vector<ThreadSummary> threads;
   // End to end, from source emission to the end of a sink's call, over all sinks.
   std::uint64_t e2e_count = 0;
   double e2e_p50_ms = 0, e2e_p90_ms = 0, e2e_p99_ms = 0, e2e_max_ms = 0;
@@ -107,6 +119,7 @@ class Runtime {
   struct ThreadState {
     ThreadGroup group;
     Context ctx;
+    SpinStalls stalls;  // written by the thread only; read after it joined
   };
   void thread_main(int group_index);
   bool step(Node& node, ThreadState& ts, TimeNs* next_wake);
