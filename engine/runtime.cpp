@@ -519,6 +519,7 @@ void Runtime::build_summary(TimeNs wall_ns) {
     t.spin_stalls = ts->stalls.count;
     t.longest_stall_ms = ts->stalls.longest_ns / 1e6;
     t.stall_excess_ms = ts->stalls.excess_ns / 1e6;
+    t.spin_timeouts = ts->stalls.timeouts;
     r.threads.push_back(t);
   }
   r.e2e_count = e2e.count();

@@ -43,9 +43,10 @@ std::string RunSummary::to_table() const {
     if (t.spin_s <= 0) continue;
     std::snprintf(line, sizeof(line),
                   "thread %s spun %.2f s: %llu stalls over 50 us (longest %.3f ms, %.3f ms past "
-                  "50 us in all)\n",
+                  "50 us in all); %llu spins ended without work\n",
                   t.name.c_str(), t.spin_s, static_cast<unsigned long long>(t.spin_stalls),
-                  t.longest_stall_ms, t.stall_excess_ms);
+                  t.longest_stall_ms, t.stall_excess_ms,
+                  static_cast<unsigned long long>(t.spin_timeouts));
     os << line;
   }
   std::snprintf(line, sizeof(line),
@@ -126,7 +127,8 @@ std::string RunSummary::to_json() const {
                             {"spin_s", t.spin_s},
                             {"spin_stalls_over_50us", t.spin_stalls},
                             {"longest_stall_ms", t.longest_stall_ms},
-                            {"stall_excess_ms", t.stall_excess_ms}});
+                            {"stall_excess_ms", t.stall_excess_ms},
+                            {"spin_timeouts", t.spin_timeouts}});
   j["end_to_end_ms"] = {{"count", e2e_count},
                         {"p50", e2e_p50_ms},
                         {"p90", e2e_p90_ms},

@@ -34,13 +34,16 @@ enum Layout : int {
 // Args: layout, idle spin of the consumer threads in microseconds (YAML idle_spin_us),
 // SCHED_FIFO priority of all threads (YAML priority; 0 = normal scheduling), and whether the
 // spin is placed around the predicted arrival (YAML idle_spin_mode: predicted) or starts as
-// soon as the thread is idle (immediate).
+// soon as the thread is idle (immediate). spin_us 100000 (200 periods at 2 kHz) is a consumer
+// that never sleeps between frames: with 600 µs, a source tick more than 100 µs late ends the
+// spin, the consumers sleep, and that frame pays a futex wake-up (spin_timeouts counts them).
+// The never-sleeping layout is the one that holds p99 <= 50 µs here (docs/benchmarks.md).
 void BM_OneHopLatency(benchmark::State& state) {
   const auto layout = static_cast<Layout>(state.range(0));
   const double spin_us = static_cast<double>(state.range(1));
   const int priority = static_cast<int>(state.range(2));
   const bool predicted = state.range(3) != 0;
-  double p50 = 0, p99 = 0, frames = 0, stalls = 0, stall_excess_ms = 0, spun_s = 0;
+  double p50 = 0, p99 = 0, frames = 0, stalls = 0, stall_excess_ms = 0, spun_s = 0, timeouts = 0;
   bool fifo_refused = false;
   for (auto _ : state) {
     GraphSpec spec;
@@ -89,11 +92,12 @@ void BM_OneHopLatency(benchmark::State& state) {
     p50 = rt.summary().e2e_p50_ms * 1e3;
     p99 = rt.summary().e2e_p99_ms * 1e3;
     frames = static_cast<double>(rt.summary().e2e_count);
-    stalls = stall_excess_ms = spun_s = 0;
+    stalls = stall_excess_ms = spun_s = timeouts = 0;
     for (const auto& t : rt.summary().threads) {
       stalls += static_cast<double>(t.spin_stalls);
       stall_excess_ms += t.stall_excess_ms;
       spun_s += t.spin_s;
+      timeouts += static_cast<double>(t.spin_timeouts);
     }
     for (const auto& warning : rt.summary().warnings)
       fifo_refused |= warning.find("SCHED_FIFO") != std::string::npos;
@@ -106,6 +110,7 @@ void BM_OneHopLatency(benchmark::State& state) {
     // in-run counterpart of BM_PlatformHiccups' late50_pct.
     state.counters["spin_stalls"] = stalls;
     state.counters["spin_late50_pct"] = 100.0 * stall_excess_ms * 1e-3 / spun_s;
+    state.counters["spin_timeouts"] = timeouts;
   }
   if (priority > 0) state.SetLabel(fifo_refused ? "SCHED_FIFO refused" : "SCHED_FIFO");
 }
@@ -118,6 +123,7 @@ BENCHMARK(BM_OneHopLatency)
     ->Args({kGroupedOnCore1, 0, 10, 0})
     ->Args({kGroupedOnCore1, 600, 0, 0})
     ->Args({kGroupedOnCore1, 600, 10, 0})
+    ->Args({kGroupedOnCore1, 100000, 0, 0})
     ->Args({kGroupedOnCore1, 200, 0, 1})
     ->Args({kGroupedOnCore1, 200, 10, 1})
     ->Unit(benchmark::kMillisecond)

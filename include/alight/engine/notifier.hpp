@@ -27,8 +27,10 @@ struct SpinStalls {
   static constexpr TimeNs kStallNs = 50'000;
   std::uint64_t count = 0;  // stalls longer than kStallNs
   TimeNs longest_ns = 0;
-  TimeNs excess_ns = 0;  // sum over stalls of (length - kStallNs)
-  TimeNs spun_ns = 0;    // time spent spinning
+  TimeNs excess_ns = 0;        // sum over stalls of (length - kStallNs)
+  TimeNs spun_ns = 0;          // time spent spinning
+  std::uint64_t timeouts = 0;  // spins that ended without the change: the thread then slept,
+                               // and the next frame pays a futex wake-up
   // Records the gap between two clock reads of a spin.
   void gap(TimeNs g) {
     if (g <= kStallNs) return;
@@ -41,6 +43,7 @@ struct SpinStalls {
     longest_ns = longest_ns > o.longest_ns ? longest_ns : o.longest_ns;
     excess_ns += o.excess_ns;
     spun_ns += o.spun_ns;
+    timeouts += o.timeouts;
   }
 };
 
@@ -96,6 +99,7 @@ class Notifier {
           last = now;
         }
         stalls->spun_ns += last - start;
+        if (!saw) ++stalls->timeouts;
       }
       if (saw) return true;
     }

@@ -67,7 +67,8 @@ struct ThreadSummary {
   double spin_s = 0;              // time spent spinning while idle
   std::uint64_t spin_stalls = 0;  // gaps over 50 µs in its spin: its core was taken away
   double longest_stall_ms = 0;
-  double stall_excess_ms = 0;  // sum of (stall - 50 µs)
+  double stall_excess_ms = 0;       // sum of (stall - 50 µs)
+  std::uint64_t spin_timeouts = 0;  // spins that ended without work (then it slept)
 };
 
 struct RunSummary {
