@@ -132,6 +132,18 @@ TEST(SpinStalls, CountsOnlyGapsOverFiftyMicroseconds) {
   EXPECT_EQ(s.spun_ns, 7);
 }
 
+TEST(Notifier, ASpinThatEndsWithoutWorkCountsATimeout) {
+  Notifier n;
+  SpinStalls stalls;
+  timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  const TimeNs now = static_cast<TimeNs>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+  // Spin 1 ms, then sleep on the futex until the deadline 3 ms from now: nothing arrives.
+  EXPECT_FALSE(n.wait(n.epoch(), now + 3'000 * kUs, 1'000 * kUs, &stalls));
+  EXPECT_EQ(stalls.timeouts, 1u);
+  EXPECT_GE(stalls.spun_ns, 1'000 * kUs);
+}
+
 // A signal handler that sleeps takes the core away from the spinning thread, as an interrupt
 // or a hypervisor would: the spin must see the gap, also when the change arrives during it.
 void sleep_3ms(int) {
@@ -168,6 +180,7 @@ TEST(Notifier, ASpinSeesTheTimeItsCoreWasTakenAway) {
     EXPECT_GE(stalls.longest_ns, 3'000 * kUs) << notify_during_stall;
     EXPECT_GE(stalls.excess_ns, 2'950 * kUs) << notify_during_stall;
     EXPECT_GE(stalls.spun_ns, 3'000 * kUs) << notify_during_stall;
+    EXPECT_EQ(stalls.timeouts, 0u) << notify_during_stall;
   }
   sigaction(SIGUSR1, &old, nullptr);
 }
