@@ -517,5 +517,29 @@ edges:
   EXPECT_EQ(rt.summary().e2e_count, 300u);
 }
 
+// A consumer that never sleeps (a 1 s spin, 1000 periods): every frame arrives, the
+// spin never times out while frames keep coming, and the summary reports the spinning thread.
+TEST(Runtime, ANeverSleepingConsumerReportsItsSpin) {
+  auto g = build(R"(nodes:
+  - {name: src, stage: counter_source, params: {count: 200}, rate_hz: 1000}
+  - {name: work, stage: busy, thread: consumers, idle_spin_us: 1000000}
+  - {name: sink, stage: seq_check, thread: consumers}
+edges:
+  - {from: src.out, to: work.in, capacity: 4, overflow: block}
+  - {from: work.out, to: sink.in, capacity: 4, overflow: block}
+)");
+  Runtime rt(*g);
+  ASSERT_TRUE(rt.run(quiet()).is_ok());
+  EXPECT_EQ(sink(*g).received, 200);
+  const ThreadSummary* consumers = nullptr;
+  for (const auto& t : rt.summary().threads)
+    if (t.name == "consumers") consumers = &t;
+  ASSERT_NE(consumers, nullptr);
+  EXPECT_GT(consumers->spin_s, 0.05);  // ~0.2 s of frames, most of it spent waiting
+  EXPECT_EQ(consumers->spin_timeouts, 0u);
+  EXPECT_NE(rt.summary().to_json().find("spin_stalls_over_50us"), std::string::npos);
+  EXPECT_NE(rt.summary().to_table().find("thread consumers spun"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace alight::engine
