@@ -123,13 +123,6 @@ TEST(SpinStalls, CountsOnlyGapsOverFiftyMicroseconds) {
   EXPECT_EQ(s.count, 2u);
   EXPECT_EQ(s.longest_ns, 1'200 * kUs);
   EXPECT_EQ(s.excess_ns, 30 * kUs + 1'150 * kUs);
-  SpinStalls t;
-  t.gap(60 * kUs);
-  t.spun_ns = 7;
-  s.add(t);
-  EXPECT_EQ(s.count, 3u);
-  EXPECT_EQ(s.longest_ns, 1'200 * kUs);
-  EXPECT_EQ(s.spun_ns, 7);
 }
 
 TEST(Notifier, ASpinThatEndsWithoutWorkCountsATimeout) {

@@ -29,21 +29,15 @@ struct SpinStalls {
   TimeNs longest_ns = 0;
   TimeNs excess_ns = 0;        // sum over stalls of (length - kStallNs)
   TimeNs spun_ns = 0;          // time spent spinning
-  std::uint64_t timeouts = 0;  // spins that ended without the change: the thread then slept,
-                               // and the next frame pays a futex wake-up
+  std::uint64_t timeouts = 0;  // spins that ended without the change (or at the deadline: a
+                               // source's own tick): the thread then slept, and the next
+                               // frame pays a futex wake-up
   // Records the gap between two clock reads of a spin.
   void gap(TimeNs g) {
     if (g <= kStallNs) return;
     ++count;
     excess_ns += g - kStallNs;
     if (g > longest_ns) longest_ns = g;
-  }
-  void add(const SpinStalls& o) {
-    count += o.count;
-    longest_ns = longest_ns > o.longest_ns ? longest_ns : o.longest_ns;
-    excess_ns += o.excess_ns;
-    spun_ns += o.spun_ns;
-    timeouts += o.timeouts;
   }
 };
 

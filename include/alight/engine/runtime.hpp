@@ -68,7 +68,8 @@ struct ThreadSummary {
   std::uint64_t spin_stalls = 0;  // gaps over 50 µs in its spin: its core was taken away
   double longest_stall_ms = 0;
   double stall_excess_ms = 0;       // sum of (stall - 50 µs)
-  std::uint64_t spin_timeouts = 0;  // spins that ended without work (then it slept)
+  std::uint64_t spin_timeouts = 0;  // spins that ended without work (then it slept; with a
+                                    // source in the group, also those its own tick ended)
 };
 
 struct RunSummary {
