@@ -68,6 +68,8 @@ Status assess_survey(const kernels::PointCloud& input_W, const SurveyAssessConfi
   for (std::size_t i = 0; i < n; ++i) {
     const double x = cloud_W.x[i] + cloud_W.origin_m.x(), y = cloud_W.y[i] + cloud_W.origin_m.y();
     if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(cloud_W.z[i])) continue;
+    if (labelled && !is_safe_class(static_cast<SemanticClass>(cloud_W.label[i])))
+      ++st.points_unsafe_class;
     keyed.push_back({{static_cast<std::int64_t>(std::floor(x / stride)),
                       static_cast<std::int64_t>(std::floor(y / stride))},
                      static_cast<std::uint32_t>(i)});
@@ -139,10 +141,6 @@ Status assess_survey(const kernels::PointCloud& input_W, const SurveyAssessConfi
     st.unsafe_evidence += static_cast<std::uint64_t>(e.n_unsafe);
     if (progress) progress(++done, corners.size());
   }
-  if (labelled)
-    for (const Keyed& k : keyed)
-      st.points_unsafe_class +=
-          is_safe_class(static_cast<SemanticClass>(cloud_W.label[k.index])) ? 0 : 1;
   if (stats) *stats = st;
   return Status::ok();
 }

@@ -8,7 +8,6 @@
 
 #include <pthread.h>
 #include <sched.h>
-#include <time.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -174,17 +173,12 @@ void BM_PlatformHiccups(benchmark::State& state) {
     state.SkipWithError("cannot pin to the core");
   std::vector<double> gaps_us;
   gaps_us.reserve(1 << 20);
-  auto now_ns = [] {
-    timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return static_cast<std::int64_t>(t.tv_sec) * 1000000000 + t.tv_nsec;
-  };
   double span_s = 0;
   for (auto _ : state) {
     gaps_us.clear();
-    const std::int64_t start = now_ns();
-    std::int64_t prev = start, t = start;
-    while ((t = now_ns()) - start < 1000000000) {
+    const TimeNs start = monotonic_now_ns();
+    TimeNs prev = start, t = start;
+    while ((t = monotonic_now_ns()) - start < 1000000000) {
       if (t - prev > 5000 && gaps_us.size() < gaps_us.capacity())
         gaps_us.push_back(static_cast<double>(t - prev) * 1e-3);
       prev = t;

@@ -128,9 +128,7 @@ TEST(SpinStalls, CountsOnlyGapsOverFiftyMicroseconds) {
 TEST(Notifier, ASpinThatEndsWithoutWorkCountsATimeout) {
   Notifier n;
   SpinStalls stalls;
-  timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  const TimeNs now = static_cast<TimeNs>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+  const TimeNs now = monotonic_now_ns();
   // Spin 1 ms, then sleep on the futex until the deadline 3 ms from now: nothing arrives.
   EXPECT_FALSE(n.wait(n.epoch(), now + 3'000 * kUs, 1'000 * kUs, &stalls));
   EXPECT_EQ(stalls.timeouts, 1u);

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <ctime>
 
+#include "alight/engine/clock.hpp"
 #include "alight/engine/spin_pause.hpp"
 #include "alight/types.hpp"
 
@@ -61,9 +62,7 @@ class Notifier {
     // Optional bounded spin first: a frame that arrives within spin_ns is picked up without
     // the futex round trip (a few microseconds), at the cost of CPU while idle.
     if (spin_ns > 0) {
-      timespec t0;
-      clock_gettime(CLOCK_MONOTONIC, &t0);
-      const TimeNs start = static_cast<TimeNs>(t0.tv_sec) * kNsPerSec + t0.tv_nsec;
+      const TimeNs start = monotonic_now_ns();
       const TimeNs end = start + spin_ns;
       TimeNs last = start;
       bool saw = false;
@@ -74,9 +73,7 @@ class Notifier {
         }
         spin_pause();
         if ((i & 63) == 63) {
-          timespec t;
-          clock_gettime(CLOCK_MONOTONIC, &t);
-          const TimeNs now = static_cast<TimeNs>(t.tv_sec) * kNsPerSec + t.tv_nsec;
+          const TimeNs now = monotonic_now_ns();
           if (stalls != nullptr) stalls->gap(now - last);
           last = now;
           if (now >= end || (deadline_ns > 0 && now >= deadline_ns)) break;
@@ -86,9 +83,7 @@ class Notifier {
         // One more read when the spin saw the change: a stall the frame arrived in ends here,
         // and that is the stall that delayed it. (~20 ns through the vDSO.)
         if (saw) {
-          timespec t;
-          clock_gettime(CLOCK_MONOTONIC, &t);
-          const TimeNs now = static_cast<TimeNs>(t.tv_sec) * kNsPerSec + t.tv_nsec;
+          const TimeNs now = monotonic_now_ns();
           stalls->gap(now - last);
           last = now;
         }
