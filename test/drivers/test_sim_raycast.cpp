@@ -3,7 +3,9 @@
 // surface for every pixel, on shipped and random scenarios and on every camera mount.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <memory>
 #include <string>
 
 #include "alight/drivers/simulator.hpp"
@@ -97,6 +99,48 @@ TEST(SimRaycast, TileBoundsAgreeWithTheReferenceOnRandomScenarios) {
     s.rig.cy = s.rig.rgb_cy = 59.5;
     expect_agreement(s, 4);
   }
+}
+
+// The height map covers its whole footprint, so a ray that reaches the ground inside the map
+// must hit it: a background pixel whose eight neighbours all hit the map is a hole, a ray that
+// slipped through the surface. Before commit 4db6a86 ("fix floor-grazing misses") the
+// caster left about 300 such holes in a 640 x 480 frame of these held-out seeds (and the
+// segmentation data rendered then still carries them, as label noise; models/README.md).
+// Both casters are checked, since the reference could share a fault with the fast one.
+TEST(SimRaycast, LeavesNoHolesInTheSurface) {
+  const auto holes = [](const cv::Mat& labels) {
+    std::size_t n = 0;
+    const auto bg = [&](int u, int v) {
+      return labels.at<std::uint8_t>(v, u) == static_cast<std::uint8_t>(SemanticClass::kBackground);
+    };
+    for (int v = 1; v + 1 < labels.rows; ++v)
+      for (int u = 1; u + 1 < labels.cols; ++u) {
+        if (!bg(u, v)) continue;
+        bool alone = true;
+        for (int dv = -1; dv <= 1 && alone; ++dv)
+          for (int du = -1; du <= 1 && alone; ++du)
+            if ((du != 0 || dv != 0) && bg(u + du, v + dv)) alone = false;
+        n += alone;
+      }
+    return n;
+  };
+  std::size_t frames = 0;
+  for (std::uint64_t seed : {10001, 10002, 10004}) {
+    std::unique_ptr<Simulator> sim;
+    ASSERT_TRUE(Simulator::create(random_scenario(seed), &sim).is_ok()) << seed;
+    Frame f;
+    const std::size_t step = std::max<std::size_t>(1, sim->num_frames() / 3);
+    for (std::size_t i = 0; i < sim->num_frames(); i += step) {
+      for (bool reference : {false, true}) {
+        sim->set_reference_caster(reference);
+        ASSERT_TRUE(sim->render(i, f).is_ok());
+        EXPECT_EQ(holes(f.labels), 0u)
+            << "seed " << seed << " frame " << i << (reference ? " (reference caster)" : "");
+      }
+      ++frames;
+    }
+  }
+  EXPECT_GE(frames, 9u);
 }
 
 }  // namespace

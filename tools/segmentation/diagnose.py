@@ -2,14 +2,19 @@
 """Where a checkpoint's mIoU goes: the confusion matrix and test-time variants.
 
   /usr/bin/python3 tools/segmentation/diagnose.py CKPT.pt --dataset DIR [DIR...]
-      [--confusion] [--sizes WxH[,WxH...]] [--flip] [--json]
+      [--confusion] [--sizes WxH[,WxH...]] [--flip] [--ceiling] [--json]
 
 Scores the checkpoint on the datasets at its own input size (argmax at that size, as
 train.py's held-out summary), and optionally:
   --confusion  the confusion matrix as a share of all labelled pixels (rows: truth);
   --sizes      the network run at other input sizes (multiples of 32), alone and averaged
                with the native size (softmax averaged at the native size);
-  --flip       horizontal-flip averaging at the native size.
+  --flip       horizontal-flip averaging at the native size;
+  --ceiling    what the data allows: the truth itself resized (nearest) to the input size and
+               back to 640 x 480, scored against the full-size labels as the C++ runner scores
+               (the mIoU a perfect network could reach at this input size), and the count of
+               isolated one-pixel `background` specks per frame (ray-caster holes: frames
+               rendered before commit 4db6a86 carry hundreds; a current render has none).
 Used for models/README.md, "What limits the mIoU". Needs python3-torch and python3-opencv.
 """
 import argparse
@@ -33,6 +38,7 @@ def main():
     p.add_argument("--confusion", action="store_true")
     p.add_argument("--sizes", default="", help="other input sizes, e.g. 320x256,384x288")
     p.add_argument("--flip", action="store_true")
+    p.add_argument("--ceiling", action="store_true")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--json", action="store_true")
     a = p.parse_args()
@@ -46,6 +52,7 @@ def main():
     mean, scale = ck["mean_bgr"], ck["scale"]
     names = ck["class_names"]
     full, labels = ds.load(a.dataset, (480, 640))
+    full_labels = labels
     labels = np.stack([cv2.resize(l, (w, h), interpolation=cv2.INTER_NEAREST) for l in labels])
 
     def probabilities(size, flip=False):
@@ -70,6 +77,19 @@ def main():
         return conf, ds.scores(conf)
 
     results = {}
+    if a.ceiling:
+        back = np.stack([cv2.resize(cv2.resize(lab, (w, h), interpolation=cv2.INTER_NEAREST),
+                                    (640, 480), interpolation=cv2.INTER_NEAREST)
+                         for lab in full_labels])
+        truth = np.where(back == ds.IGNORE, ds.IGNORE, full_labels)  # unknown there: left out
+        results[f"ceiling {w}x{h}"] = ds.scores(ds.confusion(back, truth, n))
+        background = names.index("background")
+        specks = 0
+        for lab in full_labels:
+            mask = (lab == background).astype(np.uint8)
+            _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            specks += int((stats[1:, cv2.CC_STAT_AREA] == 1).sum())
+        specks_per_frame = specks / len(full_labels)
     native = probabilities((w, h))
     conf, s = score(native)
     results[f"{w}x{h}"] = s
@@ -87,6 +107,8 @@ def main():
     if a.json:
         j = {k: {"miou": pct(v["miou"]),
                  "iou": {names[c]: pct(v["iou"][c]) for c in range(n)}} for k, v in results.items()}
+        if a.ceiling:
+            j["background_specks_per_frame"] = round(specks_per_frame, 1)
         if a.confusion:
             j["confusion_pct_of_pixels"] = (100 * conf / conf.sum()).round(3).tolist()
         print(json.dumps(j, indent=2))
@@ -95,6 +117,8 @@ def main():
         print(f"{k:>22}  mIoU {pct(v['miou']):6.2f}  " + "  ".join(
             f"{names[c][:8]} {pct(v['iou'][c]):.1f}" for c in range(n)
             if not np.isnan(v["iou"][c])))
+    if a.ceiling:
+        print(f"isolated one-pixel background specks: {specks_per_frame:.1f} per frame")
     if a.confusion:
         total = conf.sum()
         print("\nconfusion, % of all labelled pixels (rows: truth, columns: prediction)")
