@@ -23,7 +23,7 @@ const std::string kAde20k = kRoot + "/graphs/classes/ade20k.yaml";
 
 // models/README.md: the committed model's held-out mIoU (alight eval segmentation) less a
 // margin for nine frames of unseen scenarios (measured on them: 71.1 %). Raise it with the model.
-constexpr double kCommittedModelMinMiou = 0.74;  // card: 75.7 % held out, 80.3 % on these
+constexpr double kCommittedModelMinMiou = 0.78;  // card: 83.9 % held out, 81.3 % on these
 
 SegmentationModel::Config model_config() {
   SegmentationModel::Config c;
