@@ -188,9 +188,17 @@ class OutputBase : public PortBase {
       refs.fetch_add(1, std::memory_order_relaxed);
       if (!e->ring->try_push(slot)) {
         if (e->policy == Overflow::kDropOldest) {
-          if (void* old = e->ring->evict_oldest()) e->unref(old);
-          e->dropped_overflow.fetch_add(1, std::memory_order_relaxed);
-          if (!e->ring->try_push(slot)) e->unref(slot);
+          // Count a drop only for a message that really went: the consumer may empty the
+          // ring between the failed push and the eviction, and then nothing is evicted.
+          if (void* old = e->ring->evict_oldest()) {
+            e->unref(old);
+            e->dropped_overflow.fetch_add(1, std::memory_order_relaxed);
+          }
+          if (!e->ring->try_push(slot)) {  // cannot fail with one producer; counted if it does
+            e->dropped_overflow.fetch_add(1, std::memory_order_relaxed);
+            e->unref(slot);
+            continue;
+          }
         } else {
           // drop_newest, or a block edge that got a second message in one call.
           e->dropped_overflow.fetch_add(1, std::memory_order_relaxed);
