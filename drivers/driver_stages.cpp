@@ -72,7 +72,8 @@ void init_frame(Frame& f, const RigCalibration& rig) {
 // --- sim_source ------------------------------------------------------------------------
 
 void SimSourceStage::declare(ParamTable<Config>& t) {
-  t.add("scenario", &Config::scenario, "scenario YAML (graphs/scenarios/)");
+  t.add("scenario", &Config::scenario,
+        "scenario YAML (graphs/scenarios/), or random:SEED or hazard:SEED");
   t.add("frames", &Config::frames, "frames", "frames to render; 0 = the whole flight", 0, 1e9);
   t.add("camera_rate_hz", &Config::camera_rate_hz, "Hz", "camera rate; 0 = the scenario's", 0,
         1000);
@@ -86,7 +87,7 @@ void SimSourceStage::declare(ParamTable<Config>& t) {
 Status SimSourceStage::configure(const Config& c) {
   config_ = c;
   Scenario scenario;
-  ALIGHT_RETURN_IF_ERROR(load_scenario(c.scenario, &scenario));
+  ALIGHT_RETURN_IF_ERROR(scenario_from_argument(c.scenario, &scenario));
   if (c.camera_rate_hz > 0) scenario.path.camera_rate_hz = c.camera_rate_hz;
   const double rate_hz = scenario.path.camera_rate_hz;
   period_ns_ = static_cast<TimeNs>(std::llround(1e9 / rate_hz));

@@ -21,12 +21,16 @@ using namespace alight::drivers;
 
 int sim_main(int argc, char** argv) {
   tools::Args args("alight sim",
-                   "Render a simulated scenario (graphs/scenarios/*.yaml, or random:SEED) into a\n"
-                   "dataset: stereo, RGB, depth, labels, 100 Hz odometry, ground-truth map.");
+                   "Render a simulated scenario (graphs/scenarios/*.yaml, random:SEED or\n"
+                   "hazard:SEED) into a dataset: stereo, RGB, depth, labels, 100 Hz odometry,\n"
+                   "ground-truth map. random:SEED draws a varied world for segmentation\n"
+                   "training, hazard:SEED one full of landing hazards (steps, low walls, poles,\n"
+                   "pits, slopes, small objects, water, narrow gaps, people, vehicles) for\n"
+                   "evaluation; both fly a path fitted to keep clear of their world.");
   std::string scenario_arg, out_dir, depth_format = "png16";
   int frames = -1, first = 0, every = 1, threads = 1;
   bool json = false, no_depth = false, no_labels = false;
-  args.positional("SCENARIO", "scenario YAML file, or random:SEED", &scenario_arg);
+  args.positional("SCENARIO", "scenario YAML file, random:SEED or hazard:SEED", &scenario_arg);
   args.option("--out", "DIR", "output folder (created; must not hold a dataset)", &out_dir);
   args.option("--frames", "N", "render at most N frames (-1: the whole flight)", &frames);
   args.option("--first", "K", "start at frame K", &first);
@@ -51,7 +55,7 @@ int sim_main(int argc, char** argv) {
   Scenario scenario;
   if (Status s = scenario_from_argument(scenario_arg, &scenario); !s) {
     std::fprintf(stderr, "alight sim: %s\n", s.message());
-    return scenario_arg.rfind("random:", 0) == 0 ? 2 : 1;  // a bad seed is a usage error
+    return is_seed_argument(scenario_arg) ? 2 : 1;  // a bad seed is a usage error
   }
   const auto t_start = std::chrono::steady_clock::now();
   std::unique_ptr<Simulator> sim;

@@ -32,7 +32,7 @@ int survey_main(int argc, char** argv) {
   std::int64_t seed = 1;
   int truth_radius = 1;
   bool no_labels = false, json = false;
-  args.positional("SCENARIO", "scenario YAML file, or random:SEED", &scenario_arg);
+  args.positional("SCENARIO", "scenario YAML file, random:SEED or hazard:SEED", &scenario_arg);
   args.option("--out", "CLOUD.pcd", "output cloud (binary_compressed PCD)", &out_path);
   args.option("--spacing-m", "M", "sample spacing", &spacing_m);
   args.option("--noise-m", "M", "standard deviation of the height noise", &noise_m);
@@ -59,7 +59,7 @@ int survey_main(int argc, char** argv) {
   Scenario scenario;
   if (Status s = scenario_from_argument(scenario_arg, &scenario); !s) {
     std::fprintf(stderr, "alight survey: %s\n", s.message());
-    return scenario_arg.rfind("random:", 0) == 0 ? 2 : 1;  // a bad seed is a usage error
+    return is_seed_argument(scenario_arg) ? 2 : 1;  // a bad seed is a usage error
   }
   std::unique_ptr<Simulator> sim;
   if (Status s = Simulator::create(scenario, &sim); !s) {

@@ -1,4 +1,5 @@
-// random_scenario(seed): varied, plausible worlds for segmentation training sets.
+// random_scenario(seed): varied, plausible worlds for segmentation training sets; the flight
+// is fitted to the world (keep_flight_clear).
 #include <algorithm>
 
 #include "alight/drivers/scenario.hpp"
@@ -111,6 +112,12 @@ Scenario random_scenario(std::uint64_t seed) {
   p.yaw_follow = rng.uniform() < 0.5;
   p.yaw_deg = rng.uniform(0, 360);
   s.image_noise = rng.uniform(1.0, 4.0);
+  // The world and the altitude above are drawn independently, so the flight could pass
+  // through a tall box, a crown or a person (several seeds did): move it clear. A flight
+  // that already clears the world is left as drawn (those seeds' images are unchanged).
+  // It cannot fail here (the path keeps 1.5 m from the walls); if it did, the flight stays
+  // where it was put and `alight sim` warns about the clearance.
+  (void)keep_flight_clear(&s);
   return s;
 }
 

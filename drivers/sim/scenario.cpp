@@ -2,6 +2,7 @@
 // Errors name "file:line: key: what"; yaml-cpp lines are 0-based, reported 1-based.
 #include <yaml-cpp/yaml.h>
 
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -105,9 +106,10 @@ class Parser {
 };
 
 Status Parser::parse_obstacle(const YAML::Node& n, const std::string& p, Obstacle* o) {
-  ALIGHT_RETURN_IF_ERROR(known_keys(n, p,
-                                    {"type", "center", "size", "yaw_deg", "radius_m", "height_m",
-                                     "center_z_m", "from", "to", "thickness_m", "class"}));
+  ALIGHT_RETURN_IF_ERROR(
+      known_keys(n, p,
+                 {"type", "center", "size", "yaw_deg", "radius_m", "height_m", "center_z_m", "from",
+                  "to", "thickness_m", "class", "terrain"}));
   std::string type = "box";
   ALIGHT_RETURN_IF_ERROR(get(n, "type", p, &type));
   static const std::pair<const char*, std::pair<ObstacleType, SemanticClass>> kTypes[] = {
@@ -142,6 +144,7 @@ Status Parser::parse_obstacle(const YAML::Node& n, const std::string& p, Obstacl
   ALIGHT_RETURN_IF_ERROR(get_array(n, "to", p, &o->to));
   ALIGHT_RETURN_IF_ERROR(get(n, "thickness_m", p, &o->thickness_m));
   ALIGHT_RETURN_IF_ERROR(get_class(n, "class", p, &o->cls));
+  ALIGHT_RETURN_IF_ERROR(get(n, "terrain", p, &o->terrain));
   if (o->size[0] <= 0 || o->size[1] <= 0 || o->size[2] <= 0 || o->radius_m <= 0 ||
       o->height_m <= 0 || o->thickness_m <= 0)
     return error(n, p, "sizes, radius_m, height_m and thickness_m must be > 0");
@@ -149,15 +152,21 @@ Status Parser::parse_obstacle(const YAML::Node& n, const std::string& p, Obstacl
 }
 
 Status Parser::parse(const YAML::Node& root, Scenario* s) {
-  ALIGHT_RETURN_IF_ERROR(
-      known_keys(root, "",
-                 {"name", "description", "seed", "random", "world", "lighting", "regions", "ramps",
-                  "rough", "obstacles", "generate", "rig", "path", "odometry", "render"}));
-  if (const YAML::Node r = root["random"]) {
-    ALIGHT_RETURN_IF_ERROR(known_keys(r, "random.", {"seed"}));
+  ALIGHT_RETURN_IF_ERROR(known_keys(
+      root, "",
+      {"name", "description", "seed", "random", "hazard", "world", "lighting", "regions", "ramps",
+       "rough", "pits", "obstacles", "generate", "rig", "path", "odometry", "render"}));
+  if (root["random"] && root["hazard"])
+    return error(root["hazard"], "hazard", "give random or hazard, not both");
+  // A generated world to start from; the keys below override parts of it.
+  for (const char* key : {"random", "hazard"}) {
+    const YAML::Node r = root[key];
+    if (!r) continue;
+    const std::string p = std::string(key) + ".";
+    ALIGHT_RETURN_IF_ERROR(known_keys(r, p, {"seed"}));
     std::uint64_t seed = 1;
-    ALIGHT_RETURN_IF_ERROR(get(r, "seed", "random.", &seed));
-    *s = random_scenario(seed);
+    ALIGHT_RETURN_IF_ERROR(get(r, "seed", p, &seed));
+    *s = key[0] == 'r' ? random_scenario(seed) : hazard_scenario(seed);
   }
   ALIGHT_RETURN_IF_ERROR(get(root, "name", "", &s->name));
   ALIGHT_RETURN_IF_ERROR(get(root, "seed", "", &s->seed));
@@ -234,6 +243,20 @@ Status Parser::parse(const YAML::Node& root, Scenario* s) {
     ALIGHT_RETURN_IF_ERROR(get(n, "amplitude_m", p, &r.amplitude_m));
     ALIGHT_RETURN_IF_ERROR(get(n, "scale_m", p, &r.scale_m));
     s->rough.push_back(r);
+    return Status::ok();
+  }));
+  ALIGHT_RETURN_IF_ERROR(each("pits", [&](const YAML::Node& n, const std::string& p) {
+    Pit r;
+    ALIGHT_RETURN_IF_ERROR(known_keys(n, p, {"center", "size", "yaw_deg", "depth_m", "round"}));
+    ALIGHT_RETURN_IF_ERROR(get_array(n, "center", p, &r.center));
+    ALIGHT_RETURN_IF_ERROR(get_array(n, "size", p, &r.size));
+    ALIGHT_RETURN_IF_ERROR(get(n, "yaw_deg", p, &r.yaw_deg));
+    ALIGHT_RETURN_IF_ERROR(get(n, "depth_m", p, &r.depth_m));
+    ALIGHT_RETURN_IF_ERROR(get(n, "round", p, &r.round));
+    if (!(r.size[0] > 0 && r.size[1] > 0)) return error(n, p + "size", "must be > 0");
+    if (!(r.depth_m > 0 && r.depth_m <= 10))
+      return error(n["depth_m"], p + "depth_m", "must be in (0, 10]");
+    s->pits.push_back(r);
     return Status::ok();
   }));
   ALIGHT_RETURN_IF_ERROR(each("obstacles", [&](const YAML::Node& n, const std::string& p) {
@@ -446,14 +469,23 @@ Status load_scenario(const std::string& path, Scenario* out) {
   return parse_scenario(ss.str(), path, out);
 }
 
+bool is_seed_argument(const std::string& arg) {
+  return arg.rfind("random:", 0) == 0 || arg.rfind("hazard:", 0) == 0;
+}
+
 Status scenario_from_argument(const std::string& arg, Scenario* out) {
-  if (arg.rfind("random:", 0) != 0) return load_scenario(arg, out);
-  const char* digits = arg.c_str() + 7;
+  if (!is_seed_argument(arg)) return load_scenario(arg, out);
+  const bool hazard = arg[0] == 'h';
+  const char* digits = arg.c_str() + 7;  // both prefixes are 7 characters
   char* end = nullptr;
+  // strtoull accepts leading blanks and a sign ("-1" wraps): a seed is plain digits only.
+  const bool digits_only = *digits >= '0' && *digits <= '9';
+  errno = 0;
   const unsigned long long seed = std::strtoull(digits, &end, 10);
-  if (end == digits || *end != '\0')
-    return Status::make(StatusCode::kInvalidArgument, "'%s': expected random:SEED", arg.c_str());
-  *out = random_scenario(seed);
+  if (!digits_only || end == digits || *end != '\0' || errno == ERANGE)
+    return Status::make(StatusCode::kInvalidArgument, "'%s': expected %s:SEED", arg.c_str(),
+                        hazard ? "hazard" : "random");
+  *out = hazard ? hazard_scenario(seed) : random_scenario(seed);
   return Status::ok();
 }
 

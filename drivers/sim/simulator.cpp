@@ -40,8 +40,10 @@ Eigen::Matrix3d rpy_to_matrix(double roll, double pitch, double yaw) {
       .toRotationMatrix();
 }
 
+}  // namespace
+
 // The flight as a polyline at constant altitude (or the waypoints' own heights).
-std::vector<Eigen::Vector3d> path_polyline(const PathSpec& p) {
+std::vector<Eigen::Vector3d> sim::path_polyline(const PathSpec& p) {
   std::vector<Eigen::Vector3d> pts;
   switch (p.type) {
     case PathType::kFigure8: {
@@ -71,8 +73,6 @@ std::vector<Eigen::Vector3d> path_polyline(const PathSpec& p) {
   }
   return pts;
 }
-
-}  // namespace
 
 Simulator::Simulator() = default;
 Simulator::~Simulator() = default;
@@ -129,7 +129,7 @@ Status Simulator::create(const Scenario& scenario, std::unique_ptr<Simulator>* o
   ALIGHT_RETURN_IF_ERROR(sim->world_->build(scenario));
 
   // Poses at pose_rate_hz along the polyline at constant speed.
-  const std::vector<Eigen::Vector3d> pts = path_polyline(p);
+  const std::vector<Eigen::Vector3d> pts = sim::path_polyline(p);
   if (pts.empty()) return Status(StatusCode::kInvalidArgument, "path: no waypoints");
   std::vector<double> arc(pts.size(), 0.0);
   for (std::size_t k = 1; k < pts.size(); ++k) arc[k] = arc[k - 1] + (pts[k] - pts[k - 1]).norm();

@@ -154,7 +154,7 @@ void World::rasterize_obstacle(const Obstacle& o, int object_id) {
       if (top > h_[v] + 1e-4) {
         h_[v] = static_cast<float>(top);
         cls_[v] = static_cast<std::uint8_t>(o.cls);
-        flags_[v] = kObstacle;
+        flags_[v] = o.terrain ? kTerrain : kObstacle;  // a platform's top is ground
         palette_[v] = static_cast<std::uint8_t>(Palette::kDefault);
         object_[v] = static_cast<std::uint16_t>(object_id);
       }
@@ -312,7 +312,7 @@ void World::bake_colours(const Scenario& s) {
   }
 }
 
-Status World::build(const Scenario& s) {
+Status World::build(const Scenario& s, bool colours) {
   const WorldSpec& w = s.world;
   if (!(w.cell_m >= 0.005 && w.cell_m <= 0.2))
     return Status::make(StatusCode::kOutOfRange, "world.cell_m: %g outside [0.005, 0.2]", w.cell_m);
@@ -382,6 +382,27 @@ Status World::build(const Scenario& s) {
         h_[index(i, j)] += static_cast<float>(r.amplitude_m * falloff * nse);
       }
   }
+  // Pits after the ramps and rough ground, so that a ditch across a ramp follows it down;
+  // before the obstacles, which stand on whatever floor is under their centre.
+  for (const Pit& p : s.pits) {
+    const double c = std::cos(p.yaw_deg * kDegToRad), sn = std::sin(p.yaw_deg * kDegToRad);
+    const double hx = 0.5 * p.size[0], hy = 0.5 * p.size[1];
+    const double reach = std::sqrt(hx * hx + hy * hy) + cell_;
+    const int i0 = std::max(0, static_cast<int>(std::floor((p.center[0] - reach - x0_) / cell_)));
+    const int i1 =
+        std::min(nx_ - 1, static_cast<int>(std::ceil((p.center[0] + reach - x0_) / cell_)));
+    const int j0 = std::max(0, static_cast<int>(std::floor((p.center[1] - reach - y0_) / cell_)));
+    const int j1 =
+        std::min(ny_ - 1, static_cast<int>(std::ceil((p.center[1] + reach - y0_) / cell_)));
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) {
+        const double dx = x0_ + i * cell_ - p.center[0], dy = y0_ + j * cell_ - p.center[1];
+        const double lx = c * dx + sn * dy, ly = -sn * dx + c * dy;
+        const bool inside = p.round ? (lx * lx) / (hx * hx) + (ly * ly) / (hy * hy) <= 1.0
+                                    : std::abs(lx) <= hx && std::abs(ly) <= hy;
+        if (inside) h_[index(i, j)] -= static_cast<float>(p.depth_m);
+      }
+  }
   obstacles_ = s.obstacles;
   expand_generators(s);
   if (w.walls) {
@@ -405,7 +426,7 @@ Status World::build(const Scenario& s) {
     return Status(StatusCode::kResourceExhausted, "obstacles: more than 65000");
   for (std::size_t k = 0; k < obstacles_.size(); ++k)
     rasterize_obstacle(obstacles_[k], static_cast<int>(k + 1));
-  bake_colours(s);
+  if (colours) bake_colours(s);
 
   // Acceleration: per-cell and per-block maximum heights.
   cell_max_.assign(static_cast<std::size_t>(nx_ - 1) * (ny_ - 1), 0.f);

@@ -12,6 +12,7 @@
 // bit-identical to cast().
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <vector>
 
@@ -39,7 +40,9 @@ class World {
   static constexpr int kSuper = 8;   // blocks per super-block side
   static constexpr int kQuad = 4;    // cells per quad side (footprint bounds)
 
-  Status build(const Scenario& scenario);
+  // colours = false builds the heights, classes and acceleration grids only (no shading, so
+  // shade_* must not be called): keep_flight_clear's geometry, at a fraction of the cost.
+  Status build(const Scenario& scenario, bool colours = true);
 
   // Casts o + t d (t > 0) against the height map. Returns false on a miss. z_top is an upper
   // bound on the heights the ray can meet (tile_top(); zmax() when unknown): the march starts
@@ -95,6 +98,9 @@ class World {
   float height(int i, int j) const { return h_[index(i, j)]; }
   SemanticClass cls(int i, int j) const { return static_cast<SemanticClass>(cls_[index(i, j)]); }
   bool obstacle(int i, int j) const { return flags_[index(i, j)] & kObstacle; }
+  // The object whose top vertex (i, j) is: obstacles()[object_at(i, j) - 1], or 0 for the
+  // terrain (floor, ramps, rough ground, pits).
+  int object_at(int i, int j) const { return object_[index(i, j)]; }
   SemanticClass vertex_class(int v) const { return static_cast<SemanticClass>(cls_[v]); }
   float height_bilinear(double x, double y) const;
   const std::vector<Obstacle>& obstacles() const { return obstacles_; }
@@ -163,6 +169,10 @@ class World {
   std::vector<Obstacle> obstacles_;  // explicit + generated
   std::vector<std::array<float, 3>> object_tint_;
 };
+
+// The flight as a polyline at constant altitude (or the waypoints' own heights); the
+// simulator's poses run along it at constant speed (simulator.cpp).
+std::vector<Eigen::Vector3d> path_polyline(const PathSpec& p);
 
 // Colour palettes: two RGB colours mixed by noise.
 struct PaletteColours {

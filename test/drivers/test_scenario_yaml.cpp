@@ -25,8 +25,8 @@ TEST(ScenarioYaml, ShippedScenariosLoad) {
 // 0.5 m of the drone (the paper's hall flights pass 0.5 m over their tallest boxes).
 // outdoor_field once flew at 4 m through the crowns of trees up to 6 m tall: its camera saw
 // them nearer than the 64-pixel stereo search reaches, and their points landed on the grass
-// around them. Random worlds (random.yaml, random:SEED) are drawn without regard to the path:
-// they make training images and are not scored, so they are left out.
+// around them. random.yaml is included: generated flights are fitted to their worlds
+// (keep_flight_clear; test_hazard_scenario.cpp checks 40 seeds of each generator).
 TEST(ScenarioYaml, ShippedFlightsClearTheWorld) {
   const std::filesystem::path dir = std::filesystem::path(ALIGHT_SOURCE_DIR) / "graphs/scenarios";
   int n = 0;
@@ -34,7 +34,6 @@ TEST(ScenarioYaml, ShippedFlightsClearTheWorld) {
     if (e.path().extension() != ".yaml") continue;
     Scenario s;
     ASSERT_TRUE(load_scenario(e.path().string(), &s).is_ok()) << e.path();
-    if (s.name.rfind("random_", 0) == 0) continue;  // random_scenario(seed)
     std::unique_ptr<Simulator> sim;
     ASSERT_TRUE(Simulator::create(s, &sim).is_ok()) << e.path();
     const Simulator::Clearance c = sim->path_clearance(Simulator::kClearanceRadiusM);
@@ -43,7 +42,7 @@ TEST(ScenarioYaml, ShippedFlightsClearTheWorld) {
         << c.at_W.x() << ", " << c.at_W.y() << ", " << c.at_W.z() << ")";
     ++n;
   }
-  EXPECT_GE(n, 5);
+  EXPECT_GE(n, 6);
 }
 
 TEST(SimClearance, MeasuresTheClosestApproachToAnObstacle) {

@@ -19,7 +19,8 @@ namespace alight::drivers {
 
 // sim_source — renders the scenario's flight, frame by frame, open loop.
 //   outputs: frame (Frame: left, right, RGB, depth, labels, noisy odometry pose)
-//   params:  scenario (path to a scenario YAML), frames (0 = the whole flight),
+//   params:  scenario (path to a scenario YAML, or a generated world: random:SEED,
+//            hazard:SEED), frames (0 = the whole flight),
 //            camera_rate_hz (0 = the scenario's; lower = fewer frames along the same flight),
 //            hover_start_s, hover_end_s (default 0 s: how long the drone holds the path's
 //            first / last pose before / after the flight, as a real one does after take-off

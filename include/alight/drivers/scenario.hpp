@@ -11,6 +11,7 @@
 //   seed: 1                          # drives obstacle generation, textures, noise
 //   random: {seed: N}                # instead of everything else: random_scenario(N);
 //                                    # rig/path/odometry given beside it override
+//   hazard: {seed: N}                # the same with hazard_scenario(N) (not with random)
 //   world:
 //     size_m: [26, 10]               # extent in world x, y; the world spans
 //     origin_m: [0, 0]               #   [origin, origin + size] (corner, metres)
@@ -29,8 +30,14 @@
 //     - {center: [x, y], size: [length, width], yaw_deg: 0, angle_deg: 10, plateau_m: 0}
 //   rough:                           # bumpy ground: heights in [0, amplitude_m]
 //     - {center: [x, y], radius_m: 1.5, amplitude_m: 0.08, scale_m: 0.15}
+//   pits:                            # potholes, ditches: the terrain inside drops by
+//     - {center: [x, y], size: [sx, sy], yaw_deg: 0, depth_m: 0.1, round: false}
+//                                    # depth_m (after ramps and rough ground, before
+//                                    # obstacles); round: an ellipse inside size
 //   obstacles:
 //     - {type: box, center: [x, y], size: [sx, sy, sz], yaw_deg: 0, class: man_made_obstacles}
+//     - {type: box, ..., class: safe_landing_site, terrain: true}  # a platform, a kerb: its
+//                                    # top is ground (the truth may call it safe)
 //     - {type: cylinder, center: [x, y], radius_m: 0.25, height_m: 1.75}  # person
 //     - {type: cone, center: [x, y], radius_m: 1, height_m: 3}            # tree
 //     - {type: sphere, center: [x, y], radius_m: 0.5, center_z_m: 0.1}    # bush
@@ -87,6 +94,7 @@ struct Lighting {
   double ambient = 0.45;    // fraction of light that does not depend on the normal
   double brightness = 1.0;  // global gain
   std::array<double, 3> tint{1.0, 1.0, 1.0};  // RGB gain
+  bool operator==(const Lighting&) const = default;
 };
 
 struct WorldSpec {
@@ -99,6 +107,7 @@ struct WorldSpec {
   double wall_height_m = 4.0;
   SemanticClass floor_class = SemanticClass::kSafeLanding;
   Palette floor_palette = Palette::kConcrete;
+  bool operator==(const WorldSpec&) const = default;
 };
 
 struct Region {
@@ -106,6 +115,7 @@ struct Region {
   std::array<double, 2> center{0, 0}, size{1, 1};
   double yaw_deg = 0.0;
   Palette palette = Palette::kDefault;
+  bool operator==(const Region&) const = default;
 };
 
 struct Ramp {
@@ -114,6 +124,7 @@ struct Ramp {
   double angle_deg = 10.0;
   double plateau_m = 0.0;  // flat top of this length after the rise
   SemanticClass cls = SemanticClass::kSafeLanding;
+  bool operator==(const Ramp&) const = default;
 };
 
 struct RoughPatch {
@@ -121,6 +132,7 @@ struct RoughPatch {
   double radius_m = 1.5;
   double amplitude_m = 0.08;
   double scale_m = 0.15;  // horizontal feature size
+  bool operator==(const RoughPatch&) const = default;
 };
 
 enum class ObstacleType : std::uint8_t { kBox, kCylinder, kCone, kSphere, kVehicle, kWall };
@@ -136,6 +148,22 @@ struct Obstacle {
   std::array<double, 2> from{0, 0}, to{1, 0};  // wall
   double thickness_m = 0.2;                    // wall
   SemanticClass cls = SemanticClass::kManMadeObstacles;
+  // The obstacle's top is ground, not an object on it: a platform, a step, a kerb. Its
+  // vertices are terrain for the ground truth (so with a safe class its flat top can be a
+  // landing site, and its edge fails the roughness test as a step in the ground does).
+  bool terrain = false;
+  bool operator==(const Obstacle&) const = default;
+};
+
+// A pothole or a ditch: inside the footprint the terrain drops by depth_m, so its floor
+// follows the ground it is cut into and its rim is a vertical step. The class is left as it
+// is (a hole in concrete is concrete): the truth rejects it by its geometry.
+struct Pit {
+  std::array<double, 2> center{0, 0}, size{1, 1};  // extent along local x, y
+  double yaw_deg = 0.0;
+  double depth_m = 0.1;
+  bool round = false;  // an ellipse inscribed in size instead of a rectangle
+  bool operator==(const Pit&) const = default;
 };
 
 struct ObstacleGenerator {
@@ -146,6 +174,7 @@ struct ObstacleGenerator {
   bool has_area = false;
   std::array<double, 2> area_center{0, 0}, area_size{0, 0};
   double min_gap_m = 0.3;
+  bool operator==(const ObstacleGenerator&) const = default;
 };
 
 struct CameraRigSpec {
@@ -158,6 +187,7 @@ struct CameraRigSpec {
   std::array<double, 3> rgb_rpy_deg{0.8, -0.6, 0.5};             // of T_RGB_S
   double pitch_deg = 90.0;  // 90 looks straight down, 45 is the tilted mount
   std::array<double, 3> offset_m{0.08, 0.0, -0.05};  // camera position in B
+  bool operator==(const CameraRigSpec&) const = default;
 };
 
 enum class PathType : std::uint8_t { kFigure8, kWaypoints, kLawnmower };
@@ -174,6 +204,7 @@ struct PathSpec {
   std::vector<std::array<double, 3>> points;
   bool yaw_follow = false;
   double yaw_deg = 0.0;
+  bool operator==(const PathSpec&) const = default;
 };
 
 struct OdometryNoise {
@@ -181,6 +212,7 @@ struct OdometryNoise {
   double yaw_noise_deg = 0.0;        // white noise per pose, std dev
   double drift_m_per_sqrt_s = 0.0;   // random walk of the position
   double yaw_drift_deg_per_s = 0.0;  // random walk of the yaw, per sqrt(s)
+  bool operator==(const OdometryNoise&) const = default;
 };
 
 struct Scenario {
@@ -191,6 +223,7 @@ struct Scenario {
   std::vector<Region> regions;
   std::vector<Ramp> ramps;
   std::vector<RoughPatch> rough;
+  std::vector<Pit> pits;
   std::vector<Obstacle> obstacles;
   std::vector<ObstacleGenerator> generators;
   CameraRigSpec rig;
@@ -198,6 +231,8 @@ struct Scenario {
   OdometryNoise odometry;
   double image_noise = 2.0;        // +- grey levels, uniform, hashed per pixel and frame
   std::uint32_t palette_seed = 0;  // varies the class colours (random scenarios)
+  // Field by field, as every struct above (the determinism tests compare whole scenarios).
+  bool operator==(const Scenario&) const = default;
 };
 
 // Parses a scenario file. Errors name "file:line: key: what" (yaml-cpp marks).
@@ -208,11 +243,72 @@ Status parse_scenario(const std::string& yaml_text, const std::string& source_na
 // A varied world drawn from a seed: indoor halls and outdoor fields, mixed floors, water,
 // ramps, rough ground, people, trees, bushes, vehicles, walls, random lighting, palette and
 // mount; a lawnmower or figure-8 path. Used to render training sets for segmentation.
+// Its flight is fitted to the world (keep_flight_clear).
 Scenario random_scenario(std::uint64_t seed);
 
-// A command-line scenario argument: "random:SEED" (random_scenario) or a scenario file
-// (load_scenario). kInvalidArgument names a malformed seed.
+// Hazard worlds: for judging a landing map on worlds no parameter was tuned on. Each seed
+// draws an indoor hall or an outdoor field, a rig (down or 45° mount, 0.05-0.12 m baseline,
+// 1.5-5 m altitude), lighting, image noise and a lawnmower or figure-8 path, and places 3 to 6
+// of the hazard families below (parameter ranges in docs/simulator.md, "Hazard worlds"), most
+// of them near the path so that the camera sees them. The flight is fitted to the world
+// (keep_flight_clear).
+enum class HazardFamily : std::uint8_t {
+  kStep,         // raised flat platforms and kerbs, 5-25 cm, landable on top
+  kLowWall,      // 10-40 cm high, long and thin
+  kPole,         // 2-5 cm radius, 0.5-2 m high
+  kPit,          // potholes and ditches
+  kRamp,         // 10-20° slopes
+  kSmallObject,  // boxes and stones 5-15 cm high
+  kWater,        // flat but unsafe ground
+  kGap,          // clusters of boxes with gaps barely wider than the 0.5 m landing patch
+  kPerson,       // cylinders 0.22-0.28 m radius, 1.6-1.9 m high
+  kVehicle,
+};
+inline constexpr int kNumHazardFamilies = 10;
+const char* hazard_family_name(HazardFamily f);
+// What hazard_scenario(seed) placed: per family, the number of scenario elements (obstacles,
+// ramps, regions, pits) of that family left after the flight was fitted to the world.
+struct HazardFamilies {
+  std::array<int, kNumHazardFamilies> count{};
+  int distinct() const;  // families with at least one element
+  bool has(HazardFamily f) const { return count[static_cast<int>(f)] > 0; }
+};
+// `families`, when given, receives hazard_families(seed) from the same draw.
+Scenario hazard_scenario(std::uint64_t seed, HazardFamilies* families = nullptr);
+HazardFamilies hazard_families(std::uint64_t seed);
+
+// Fits a generated flight to its world, so that it keeps Simulator::kMinClearanceM above
+// everything within Simulator::kClearanceRadiusM of every pose (Simulator::path_clearance):
+// builds the world's height map, raises the path (altitude_m, or every waypoint) just enough
+// over the highest vertex near it, and never above the cap: indoors the ceiling less
+// kCeilingMarginM, outdoors kMaxOutdoorAltitudeM (a path already higher is lowered to it).
+// When that is not enough, it makes the generated obstacles explicit
+// (freeze_generated_obstacles), removes the obstacles and ramps that stand too high under the
+// path, and tries again. A flight that already clears its world is left exactly as it is.
+// Deterministic. kFailedPrecondition if the path still cannot clear the world (e.g. a
+// perimeter wall under it); the scenario then holds the last attempt.
+inline constexpr double kCeilingMarginM = 0.5;
+inline constexpr double kMaxOutdoorAltitudeM = 8.0;
+struct FlightFit {
+  double altitude_before_m = 0.0, altitude_after_m = 0.0;  // the path's highest point
+  double max_altitude_m = 0.0;                             // the cap
+  bool froze_generators = false;                           // generated obstacles were made explicit
+  // Indices into the scenario's obstacles (as they were after freezing) and ramps.
+  std::vector<std::size_t> removed_obstacles, removed_ramps;
+};
+Status keep_flight_clear(Scenario* scenario, FlightFit* fit = nullptr);
+
+// Replaces the scenario's generators by the obstacles they place (World::build's own draw),
+// appended to its explicit obstacles in the order the world rasterizes them: the same world,
+// byte for byte, in which single generated obstacles can be edited or removed.
+Status freeze_generated_obstacles(Scenario* scenario);
+
+// A command-line scenario argument: "random:SEED" (random_scenario), "hazard:SEED"
+// (hazard_scenario) or a scenario file (load_scenario). kInvalidArgument names a malformed
+// seed.
 Status scenario_from_argument(const std::string& arg, Scenario* out);
+// True for "random:..." and "hazard:..." (a malformed one is a usage error, not a bad file).
+bool is_seed_argument(const std::string& arg);
 
 // Lower-case names used in YAML and in dataset metadata.
 bool parse_class_name(const std::string& name, SemanticClass* out);
