@@ -174,7 +174,7 @@ int assess_main(int argc, char** argv) {
     for (std::int32_t x = box.min_x; x <= box.max_x; ++x) {
       const std::int16_t q = grid.logodds_q(x, y);
       known += q != GridMap::kUnknownLogOdds;
-      safe += grid.is_safe_q(q);
+      safe += grid.is_safe(x, y);
     }
   if (!out_path.empty()) {
     alight::vision::MapImageOptions options;

@@ -183,15 +183,18 @@ void Assessor::process_box(const CellBox& changed) {
       const CellBox part = intersect(w2, tile_box(tx, ty));
       const std::int32_t s = grid_->find_tile(tx, ty);
       const std::int16_t* lo = s >= 0 ? grid_->tile_logodds(s) : nullptr;
+      const Terrain* te = s >= 0 ? grid_->tile_terrain(s) : nullptr;
       for (std::int32_t y = part.min_y; y <= part.max_y; ++y) {
         std::uint8_t* row = bad_.data() + std::int64_t{y - w2.min_y} * w - w2.min_x;
         if (!lo) {
           std::fill(row + part.min_x, row + part.max_x + 1, std::uint8_t{1});
           continue;
         }
-        const std::int16_t* src = lo + GridMap::local_of(y) * kTileSide - tx * kTileSide;
+        const std::ptrdiff_t off = GridMap::local_of(y) * kTileSide - tx * kTileSide;
+        const std::int16_t* src = lo + off;
+        const Terrain* tsrc = te + off;
         for (std::int32_t x = part.min_x; x <= part.max_x; ++x)
-          row[x] = grid_->is_safe_q(src[x]) ? 0 : 1;
+          row[x] = grid_->is_safe_cell(src[x], tsrc[x]) ? 0 : 1;
       }
     }
   }

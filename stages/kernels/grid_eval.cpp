@@ -14,7 +14,7 @@ MapScore score_map(const GridMap& map, const std::uint8_t* truth_safe, std::int3
       const std::int64_t i = std::int64_t{r} * cols + c;
       if (mask && !mask[i]) continue;
       const std::int16_t q = map.logodds_q(ix0 + c, y);
-      const bool predicted = map.is_safe_q(q);
+      const bool predicted = map.is_safe(ix0 + c, y);
       const bool truth = truth_safe[i] != 0;
       ++s.evaluated;
       if (q == GridMap::kUnknownLogOdds) ++s.unknown;

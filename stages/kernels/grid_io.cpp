@@ -233,6 +233,15 @@ int pgm_value_of(std::int16_t q) {
   return r;
 }
 
+// The log-odds a saved map gets, with the terrain verdict folded in so that a reader of the
+// files (map_server, load_map) sees what the assessor sees: a terrain hazard is saved at
+// p_clamp_min; a semantically safe cell whose terrain is undecided just below the threshold.
+std::int16_t effective_q(const GridMap& grid, std::int16_t q, Terrain t) {
+  if (!grid.terrain_enabled() || q == GridMap::kUnknownLogOdds || t == Terrain::kFlat) return q;
+  if (t == Terrain::kHazard) return grid.clamp_min_q();
+  return std::min<std::int16_t>(q, static_cast<std::int16_t>(grid.safe_threshold_q() - 1));
+}
+
 Status save_map(const GridMap& grid, const std::string& yaml_path) {
   const CellBox box = grid.tiles_box();
   if (box.empty())
@@ -251,7 +260,8 @@ Status save_map(const GridMap& grid, const std::string& yaml_path) {
     for (int ly = 0; ly < GridMap::kTileSide; ++ly)
       for (int lx = 0; lx < GridMap::kTileSide; ++lx) {
         const std::size_t i = static_cast<std::size_t>((y0 + ly) * w + x0 + lx);
-        lo[i] = grid.tile_logodds(s)[ly * GridMap::kTileSide + lx];
+        lo[i] = effective_q(grid, grid.tile_logodds(s)[ly * GridMap::kTileSide + lx],
+                            grid.tile_terrain(s)[ly * GridMap::kTileSide + lx]);
         hc[i] = grid.tile_height(s)[ly * GridMap::kTileSide + lx];
       }
   }
@@ -379,7 +389,10 @@ Status load_map(const std::string& yaml_path, GridMap* grid) {
       }
   }
 
-  const GridMap::Config config = grid->config();
+  // A saved map holds the effective verdicts (save_map), not the elevation they came from, so
+  // the loaded grid judges by log-odds alone.
+  GridMap::Config config = grid->config();
+  config.terrain.enabled = false;
   ALIGHT_RETURN_IF_ERROR(grid->configure(config));
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {

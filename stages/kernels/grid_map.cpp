@@ -70,6 +70,29 @@ Status GridMap::configure(const Config& c) {
     return Status::make(StatusCode::kOutOfRange, "grid: p_safe_threshold: must be in (0, 1)");
   if (!(c.height_blend > 0.0 && c.height_blend <= 1.0))
     return Status::make(StatusCode::kOutOfRange, "grid: height_blend: must be in (0, 1]");
+  const TerrainConfig& tc = c.terrain;
+  if (tc.enabled) {
+    if (tc.footprint_radius_cells < 0 || tc.footprint_radius_cells > 8)
+      return Status::make(StatusCode::kOutOfRange,
+                          "grid: terrain footprint_radius_cells: must be in [0, 8], got %d",
+                          tc.footprint_radius_cells);
+    if (tc.slope_radius_cells < 0 || tc.slope_radius_cells > 8)
+      return Status::make(StatusCode::kOutOfRange,
+                          "grid: terrain slope_radius_cells: must be in [0, 8], got %d",
+                          tc.slope_radius_cells);
+    auto finite_pos = [](double v) { return std::isfinite(v) && v > 0.0; };
+    if (!(std::isfinite(tc.max_slope_deg) && tc.max_slope_deg > 0.0 && tc.max_slope_deg < 90.0))
+      return Status::make(StatusCode::kOutOfRange,
+                          "grid: terrain max_slope_deg: must be in (0, 90), got %g",
+                          tc.max_slope_deg);
+    if (!finite_pos(tc.max_roughness_m) || !finite_pos(tc.gate_sigmas) ||
+        !finite_pos(tc.min_sigma_m) ||
+        !(std::isfinite(tc.confidence_sigmas) && tc.confidence_sigmas >= 0.0) ||
+        !(std::isfinite(tc.hazard_sigmas) && tc.hazard_sigmas >= 0.0))
+      return Status(StatusCode::kOutOfRange,
+                    "grid: terrain max_roughness_m, gate_sigmas, min_sigma_m must be finite and "
+                    "> 0, confidence_sigmas and hazard_sigmas finite and >= 0");
+  }
   if (std::fabs(logit(c.p_clamp_max)) * kLogOddsScale > 32000.0 ||
       std::fabs(logit(c.p_clamp_min)) * kLogOddsScale > 32000.0)
     return Status::make(StatusCode::kOutOfRange,
@@ -90,6 +113,18 @@ Status GridMap::configure(const Config& c) {
   // new T[] without () leaves the memory untouched: pages are committed as tiles are used.
   logodds_.reset(new std::int16_t[cells]);
   height_.reset(new std::int16_t[cells]);
+  terrain_.reset(new Terrain[cells]);
+  terrain_on_ = tc.enabled;
+  tan_max_slope_ = std::tan(tc.max_slope_deg * M_PI / 180.0);
+  fuse_pass_ = 0;
+  height_resets_ = 0;
+  if (terrain_on_) {
+    elevation_.reset(new Elevation[cells]);
+    judged_at_.reset(new std::uint32_t[cells]);
+  } else {
+    elevation_.reset();
+    judged_at_.reset();
+  }
   tiles_.reset(new Tile[c.max_tiles]);
   std::uint32_t cap = 1;
   while (cap < 2u * static_cast<std::uint32_t>(c.max_tiles)) cap <<= 1;
@@ -137,6 +172,14 @@ std::int32_t GridMap::find_or_add_tile(std::int32_t tx, std::int32_t ty) {
   table_[i] = s;
   std::fill_n(logodds_.get() + std::int64_t{s} * kTileCells, kTileCells, kUnknownLogOdds);
   std::fill_n(height_.get() + std::int64_t{s} * kTileCells, kTileCells, kUnknownHeight);
+  // Without the terrain test every cell counts as flat, so safety is the log-odds alone.
+  std::fill_n(terrain_.get() + std::int64_t{s} * kTileCells, kTileCells,
+              terrain_on_ ? Terrain::kUnknown : Terrain::kFlat);
+  if (terrain_on_) {
+    const Elevation none{std::nanf(""), 0.0f, 0.0f, 0.0f};
+    std::fill_n(elevation_.get() + std::int64_t{s} * kTileCells, kTileCells, none);
+    std::fill_n(judged_at_.get() + std::int64_t{s} * kTileCells, kTileCells, 0u);
+  }
   tiles_box_.extend(tx * kTileSide, ty * kTileSide);
   tiles_box_.extend(tx * kTileSide + kTileSide - 1, ty * kTileSide + kTileSide - 1);
   return s;
@@ -161,6 +204,36 @@ std::int16_t GridMap::logodds_q(std::int32_t x, std::int32_t y) const {
   const std::int32_t s = find_tile(tile_of(x), tile_of(y));
   if (s < 0) return kUnknownLogOdds;
   return tile_logodds(s)[local_of(y) * kTileSide + local_of(x)];
+}
+
+bool GridMap::is_safe(std::int32_t x, std::int32_t y) const {
+  const std::int32_t s = find_tile(tile_of(x), tile_of(y));
+  if (s < 0) return false;
+  const int i = local_of(y) * kTileSide + local_of(x);
+  return is_safe_cell(tile_logodds(s)[i], tile_terrain(s)[i]);
+}
+
+Terrain GridMap::terrain(std::int32_t x, std::int32_t y) const {
+  const std::int32_t s = find_tile(tile_of(x), tile_of(y));
+  if (s < 0) return terrain_on_ ? Terrain::kUnknown : Terrain::kFlat;
+  return tile_terrain(s)[local_of(y) * kTileSide + local_of(x)];
+}
+
+Status GridMap::set_terrain(std::int32_t x, std::int32_t y, Terrain t, GridDelta* delta) {
+  if (!table_) return Status(StatusCode::kFailedPrecondition, "grid: set_terrain before configure");
+  const std::int32_t s = find_or_add_tile(tile_of(x), tile_of(y));
+  if (s < 0) {
+    ++points_refused_;
+    return Status::make(StatusCode::kResourceExhausted,
+                        "grid: tile pool full (max_tiles = %d) at cell (%d, %d)", config_.max_tiles,
+                        x, y);
+  }
+  Terrain& cell = terrain_[std::int64_t{s} * kTileCells + local_of(y) * kTileSide + local_of(x)];
+  if (cell != t) {
+    cell = t;
+    if (delta) delta->add(s, x, y);
+  }
+  return Status::ok();
 }
 
 double GridMap::probability_safe(std::int32_t x, std::int32_t y) const {
@@ -263,7 +336,7 @@ Status GridMap::update(const float* xy_safe, std::int32_t n, const float* xy_uns
       delta->add(s, tiles_[s].tx * kTileSide + (c & (kTileSide - 1)),
                  tiles_[s].ty * kTileSide + (c >> kTileShift));
     }
-    if (!unsafe && z_n > 0) {
+    if (!unsafe && z_n > 0 && !terrain_on_) {  // with terrain, fuse_heights() sets heights
       std::int16_t* h = height_.get() + std::int64_t{s} * kTileCells + c;
       const double z_cm = 100.0 * z_sum / z_n;
       const double hv = *h == kUnknownHeight ? z_cm : *h + blend * (z_cm - *h);

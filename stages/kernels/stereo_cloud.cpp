@@ -1,5 +1,6 @@
 #include "alight/kernels/stereo_cloud.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -26,6 +27,17 @@ Status StereoCloud::configure(const StereoCloudConfig& config, const RectifiedSt
   if (!(config.max_range_m > 0))
     return Status::make(StatusCode::kInvalidArgument, "stereo_cloud: max_range_m=%g must be > 0",
                         config.max_range_m);
+  if (config.border_px < 0 || config.border_px * 2 >= std::min(stereo.width, stereo.height))
+    return Status::make(StatusCode::kInvalidArgument,
+                        "stereo_cloud: border_px=%d must be >= 0 and leave an image",
+                        config.border_px);
+  if (!(std::isfinite(config.disparity_sigma_px) && config.disparity_sigma_px > 0))
+    return Status::make(StatusCode::kInvalidArgument,
+                        "stereo_cloud: disparity_sigma_px=%g must be finite and > 0",
+                        config.disparity_sigma_px);
+  if (!(config.max_depth_sigma_m > 0))
+    return Status::make(StatusCode::kInvalidArgument,
+                        "stereo_cloud: max_depth_sigma_m=%g must be > 0", config.max_depth_sigma_m);
   if (!(config.min_disparity_px >= 0))
     return Status::make(StatusCode::kInvalidArgument,
                         "stereo_cloud: min_disparity_px=%g must be >= 0", config.min_disparity_px);
@@ -98,6 +110,14 @@ Status StereoCloud::process_impl(const ImageView<T>& disparity, float scale,
   const auto& Rs = R_S_rect_;
   const auto& safe_class = config_.safe_classes;
   const int step = config_.pixel_stride;
+  const int border = config_.border_px;
+  // σ_z = z²·σ_d / (fx·B) ≤ max  ⟺  z² ≤ max·fx·B / σ_d: one compare per point.
+  const float sigma_per_z2 = static_cast<float>(config_.disparity_sigma_px) / fb_;
+  const float max_z2 =
+      static_cast<float>(std::min(1e30, config_.max_depth_sigma_m / double{sigma_per_z2}));
+  const float rgb_u0 = static_cast<float>(border), rgb_v0 = static_cast<float>(border);
+  const float rgb_u1 = static_cast<float>(w_rgb - border);
+  const float rgb_v1 = static_cast<float>(h_rgb - border);
   std::size_t n_safe = 0, n_unsafe = 0;
   StereoCloudStats s;
 
@@ -106,12 +126,17 @@ Status StereoCloud::process_impl(const ImageView<T>& disparity, float scale,
   // rays R_S_rect·r and R_RGB_rect·r are affine in r.x, so each row precomputes its offsets.
   const Eigen::Vector3f rs0 = Rs.col(0), r0 = R.col(0);
   for (int v = 0; v < disparity.height; v += step) {
+    const bool row_in_border = v < border || v >= disparity.height - border;
     const T* drow = disparity.row(v);
     const float ry = ray_y_[v];
     const Eigen::Vector3f rs_row = Rs.col(1) * ry + Rs.col(2);
     const Eigen::Vector3f r_row = R.col(1) * ry + R.col(2);
     const float ry2_1 = ry * ry + 1.0f;
     for (int u = 0; u < disparity.width; u += step) {
+      if (row_in_border || u < border || u >= disparity.width - border) {
+        ++s.border;
+        continue;
+      }
       const float d = static_cast<float>(drow[u]) * scale;
       if (!(d > min_d)) {  // also false for NaN
         if (std::isnan(d))
@@ -139,6 +164,10 @@ Status StereoCloud::process_impl(const ImageView<T>& disparity, float scale,
         ++s.beyond_range;
         continue;
       }
+      if (z * z > max_z2) {
+        ++s.too_uncertain;
+        continue;
+      }
       // Into the RGB camera (eq. 3): p_RGB = z · R_RGB_rect · r + t_RGB_S.
       const float xc = z * (r0.x() * rx + r_row.x()) + t_RGB_S_.x();
       const float yc = z * (r0.y() * rx + r_row.y()) + t_RGB_S_.y();
@@ -151,7 +180,7 @@ Status StereoCloud::process_impl(const ImageView<T>& disparity, float scale,
         if (rgb_distorted_) distort(xn, yn);
         // Nearest pixel: pixel centres are at integer coordinates.
         const float pu = fx * xn + cx + 0.5f, pv = fy * yn + cy + 0.5f;
-        if (pu >= 0 && pv >= 0 && pu < w_rgb && pv < h_rgb) {
+        if (pu >= rgb_u0 && pv >= rgb_v0 && pu < rgb_u1 && pv < rgb_v1) {
           label = labels.row(static_cast<int>(pv))[static_cast<int>(pu)];
           in_view = true;
         }
@@ -170,6 +199,7 @@ Status StereoCloud::process_impl(const ImageView<T>& disparity, float scale,
       out.y[n] = ys;
       out.z[n] = zs;
       out.label[n] = label;
+      out.sigma[n] = z * z * sigma_per_z2;
       ++n;
     }
   }

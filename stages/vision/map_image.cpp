@@ -17,11 +17,17 @@ cv::Mat render_map_image(const GridMap& grid, const MapImageOptions& o) {
   cv::Mat cells(h, w, CV_8UC3);
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
-      const std::int16_t q = grid.logodds_q(box.min_x + c, box.max_y - r);
+      const std::int32_t x = box.min_x + c, y = box.max_y - r;
+      const std::int16_t q = grid.logodds_q(x, y);
+      const kernels::Terrain terrain = grid.terrain(x, y);
       cv::Vec3b colour(128, 128, 128);
-      if (q != GridMap::kUnknownLogOdds) {
-        if (grid.is_safe_q(q)) {
+      if (terrain == kernels::Terrain::kHazard) {
+        colour = cv::Vec3b(0, 140, 255);  // orange: a terrain hazard, whatever the labels say
+      } else if (q != GridMap::kUnknownLogOdds) {
+        if (grid.is_safe_cell(q, terrain)) {
           colour = cv::Vec3b(40, 170, 40);
+        } else if (grid.is_safe_q(q)) {
+          colour = cv::Vec3b(150, 190, 150);  // pale green: safe labels, terrain undecided
         } else {
           const double p = GridMap::q_to_probability(q);
           colour = cv::Vec3b(40, 40, static_cast<unsigned char>(90 + 150 * (1.0 - p)));

@@ -163,6 +163,53 @@ TEST(StereoCloud, StrideAndCapacityOverflow) {
   EXPECT_EQ(out.stats.overflow, 160u * 120u - 1000u);
 }
 
+TEST(StereoCloud, EveryPointCarriesItsDepthSigmaAndTheRangeFollowsFromIt) {
+  // fx·B = 40 px·m, σ_d = 0.25 px: σ_z = z² / 160. A 0.1 m limit keeps z ≤ 4 m.
+  StereoCloudConfig config;
+  config.disparity_sigma_px = 0.25;
+  config.max_depth_sigma_m = 0.1;
+  config.border_px = 8;
+  PinholeCamera rgb = make_rgb();
+  rgb.fx = rgb.fy = 400;
+  StereoCloud cloud;
+  ASSERT_TRUE(cloud.configure(config, make_stereo(), rgb, Transform::Identity()).is_ok());
+  Image<float> disparity(640, 480, 0.0f);
+  disparity.at(320, 240) = 20.0f;  // z = 2 m: σ_z = 0.025 m
+  disparity.at(330, 240) = 8.0f;   // z = 5 m: σ_z = 0.156 m > 0.1 m, dropped
+  disparity.at(3, 240) = 20.0f;    // inside the 8 px border: no point
+  Image<std::uint8_t> labels(640, 480, kSafe);
+  labels.at(323, 241) = kTrees;  // nothing: the label under (320, 240) stays safe
+  Buffers out;
+  ASSERT_TRUE(
+      cloud.process(disparity.view(), labels.view(), out.safe, out.unsafe, out.stats).is_ok());
+  ASSERT_EQ(out.safe.size, 1u);
+  EXPECT_NEAR(out.safe.sigma[0], 4.0 / 160.0, 1e-6);
+  EXPECT_EQ(out.stats.too_uncertain, 1u);
+  EXPECT_EQ(out.stats.border, 640u * 480u - 624u * 464u);
+}
+
+TEST(StereoCloud, PointsThatProjectNearTheRgbBorderHaveNoClass) {
+  // The RGB camera is the stereo one shifted 6 px: stereo column u lands on RGB column u − 6.
+  StereoCloudConfig config;
+  config.border_px = 8;
+  PinholeCamera rgb = make_rgb();
+  rgb.fx = rgb.fy = 400;
+  rgb.cx = 314;
+  StereoCloud cloud;
+  ASSERT_TRUE(cloud.configure(config, make_stereo(), rgb, Transform::Identity()).is_ok());
+  Image<float> disparity(640, 480, 0.0f);
+  disparity.at(12, 240) = 20.0f;  // RGB column 6: within the RGB border, no class
+  disparity.at(20, 240) = 20.0f;  // RGB column 14: labelled
+  Image<std::uint8_t> labels(640, 480, kSafe);
+  Buffers out;
+  ASSERT_TRUE(
+      cloud.process(disparity.view(), labels.view(), out.safe, out.unsafe, out.stats).is_ok());
+  EXPECT_EQ(out.safe.size, 1u);
+  ASSERT_EQ(out.unsafe.size, 1u);
+  EXPECT_EQ(out.unsafe.label[0], kUnknown);
+  EXPECT_EQ(out.stats.outside_rgb, 1u);
+}
+
 TEST(StereoCloud, RejectsBadConfigurationAndMismatchedImages) {
   StereoCloud cloud;
   RectifiedStereo bad = make_stereo();

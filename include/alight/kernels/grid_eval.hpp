@@ -5,8 +5,9 @@
 //            the same cell grid, covering cells ix0 … ix0 + cols − 1 and iy0 … iy0 + rows − 1,
 //            row 0 = the highest y (north up, as the simulator writes it); an optional mask of
 //            the same layout (non-zero = evaluate this cell), e.g. the overflown area.
-//   Rule     predicted safe ⟺ the map cell is known and p(safe) ≥ the grid's threshold
-//            (0.95); unknown counts as unsafe. Positive class = safe.
+//   Rule     predicted safe ⟺ GridMap::is_safe: the cell is known, p(safe) ≥ the grid's
+//            threshold (0.95) and, with the terrain test on, its terrain is flat; unknown
+//            counts as unsafe. Positive class = safe.
 //   Outputs  TP, TN, FP, FN over the evaluated cells; Acc = (TP + TN) / all evaluated;
 //            precision(safe) = TP / (TP + FP) and recall(safe) = TP / (TP + FN), NaN when
 //            the denominator is 0. `unknown` counts evaluated cells the map never observed.

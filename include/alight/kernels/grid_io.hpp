@@ -16,6 +16,9 @@
 //                 i32 min cell x, i32 min cell y, f64 cell size [m], f32 log-odds scale, then
 //                 width·height int16 log-odds (row 0 = lowest y; −32768 = unknown), then as
 //                 many int16 heights [cm] (−32768 = none). Loading it is exact.
+// Terrain: with the grid's terrain test on, the files hold the effective verdict (a hazard cell
+// at p_clamp_min, a semantically safe cell of undecided terrain just below the safe
+// threshold), and a loaded grid judges by its log-odds alone (terrain off).
 // Loading: the YAML keys image, resolution, origin, negate, occupied_thresh and free_thresh
 // are required (mode defaults to trinary). With a `logodds` sidecar the map is restored
 // exactly; without one the PGM is interpreted as map_server would: trinary → free cells at

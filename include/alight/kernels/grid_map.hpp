@@ -27,10 +27,22 @@
 //            site must never silently vanish under the vehicle.
 //   Memory   max_tiles · 16 KiB (cells, reserved, touched only as tiles are used) + hash
 //            table 2^⌈log2(2·max_tiles)⌉ · 4 B + max_points_per_frame · 16 B scratch.
+//   Terrain  (when Config::terrain.enabled) each cell also holds a fused elevation — mean,
+//            variance, a lower bound on its top and an upper bound on its bottom — updated
+//            frame by frame from per-cell height samples (fuse_heights(), a Kalman update
+//            gated at gate_sigmas as in ANYbotics' elevation_mapping), and a terrain verdict:
+//            kFlat, kHazard or kUnknown, decided on the footprint window of
+//            (2·footprint_radius_cells + 1)² cells around it (see TerrainConfig and
+//            docs/landing-map.md). The semantic log-odds and the terrain verdict combine as
+//              safe    ⟺ p(safe) ≥ p_safe_threshold  AND  terrain == kFlat
+//              unsafe  ⟸ terrain == kHazard (whatever the network said), or p(safe) < 0.5
+//            so geometry vetoes what it can see, and a cell too uncertain to decide the
+//            roughness test is never safe. 22 more bytes per cell.
 //   Threads  not thread-safe; one writer. Readers must not run concurrently with update().
-//   Hot path update() does not allocate, lock or throw.
+//   Hot path update() and fuse_heights() do not allocate, lock or throw.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -98,6 +110,46 @@ struct GridDelta {
   void add(std::int32_t slot, std::int32_t x, std::int32_t y);
 };
 
+// One frame's height evidence for one cell (from kernels::HeightBinner): the fused-height
+// measurement and conservative bounds on the cell's top and bottom, all in W metres.
+struct HeightSample {
+  std::int32_t x = 0, y = 0;  // cell
+  float mean_m = 0.0f;        // height of the cell's surface in this frame
+  float var_m2 = 0.0f;        // variance of mean_m (sensor noise, correlated points)
+  float top_m = -INFINITY;    // a lower confidence bound on the highest surface in the cell
+  float bottom_m = INFINITY;  // an upper confidence bound on the lowest surface in the cell
+};
+
+// The geometric half of a cell's verdict.
+enum class Terrain : std::uint8_t {
+  kUnknown = 0,  // not enough height evidence, or too noisy, to decide
+  kFlat = 1,     // the footprint window is certainly within the slope and roughness limits
+  kHazard = 2,   // certainly a step, an object, a hole or a slope above the limits
+};
+
+// The terrain test (Config::terrain). Limits are the paper's: a landing surface lies within
+// max_roughness_m of a plane tilted at most max_slope_deg, judged over the drone's footprint.
+// A cell is kFlat only when every test passes with confidence_sigmas of margin, kHazard when
+// one fails with hazard_sigmas of margin, and kUnknown in between: uncertain is neither safe
+// nor unsafe.
+struct TerrainConfig {
+  bool enabled = false;            // false: safety is the log-odds alone (tests, old maps)
+  int footprint_radius_cells = 1;  // window (2r+1)² cells: 0.3 m at 0.1 m, the 0.27 m drone
+  // A flat verdict also certifies the slope over this wider window (5 × 5 cells = the 0.5 m
+  // landing patch at 0.1 m), where stereo noise tilts the plane far less than on 3 × 3.
+  int slope_radius_cells = 2;
+  double max_slope_deg = 15.0;
+  double max_roughness_m = 0.05;
+  // Margin of a "flat" decision, in standard deviations: 1, chosen on the tuning worlds
+  // hazard:1-10 among 2, 1.5 and 1 (docs/landing-map.md); the hazard margin stays 3.
+  double confidence_sigmas = 1.0;
+  // Margin of a "hazard" decision: wider, because a window makes a dozen tests at once and
+  // noise alone must not paint hazards (they would only be unknown otherwise).
+  double hazard_sigmas = 3.0;
+  double gate_sigmas = 3.0;    // a measurement this far from the fused height resets it
+  double min_sigma_m = 0.005;  // floor of a fused cell's standard deviation
+};
+
 class GridMap {
  public:
   static constexpr int kTileShift = 6;
@@ -117,6 +169,7 @@ class GridMap {
     double p_clamp_max = 0.971;
     double p_safe_threshold = 0.95;
     double height_blend = 0.25;  // weight of a new frame's mean height
+    TerrainConfig terrain;
   };
 
   GridMap() = default;
@@ -135,6 +188,14 @@ class GridMap {
   Status update(const float* xy_safe, std::int32_t n, const float* xy_unsafe, std::int32_t m,
                 GridDelta* delta, const float* z_safe = nullptr);
 
+  // One frame of height evidence (after update(), with the same delta): each sample is fused
+  // into its cell's elevation, then the terrain verdict of every cell whose footprint window
+  // holds a changed cell is recomputed; cells whose verdict changed are added to *delta (the
+  // assessor recomputes them). Samples of cells outside the map's range are dropped, and of
+  // cells that need a tile when the pool is full refused (both counted). No-op when terrain
+  // is disabled. n ≤ max_points_per_frame.
+  Status fuse_heights(const HeightSample* samples, std::int32_t n, GridDelta* delta);
+
   // Direct write of one cell (map loading, tests, simulators). q may be kUnknownLogOdds.
   // Records the change in *delta when given. kResourceExhausted when the pool is full.
   Status set_cell(std::int32_t x, std::int32_t y, std::int16_t q, std::int16_t height_cm,
@@ -150,8 +211,23 @@ class GridMap {
   // ---- cell queries ----
   std::int16_t logodds_q(std::int32_t x, std::int32_t y) const;  // kUnknownLogOdds if unknown
   bool is_known(std::int32_t x, std::int32_t y) const { return logodds_q(x, y) != kUnknownLogOdds; }
-  bool is_safe(std::int32_t x, std::int32_t y) const { return is_safe_q(logodds_q(x, y)); }
+  // Safe: the semantic log-odds reach the threshold and, with terrain enabled, the terrain is
+  // kFlat. is_safe_q() is the semantic half alone.
+  bool is_safe(std::int32_t x, std::int32_t y) const;
   bool is_safe_q(std::int16_t q) const { return q != kUnknownLogOdds && q >= safe_threshold_q_; }
+  bool is_safe_cell(std::int16_t q, Terrain t) const {
+    return is_safe_q(q) && (!terrain_on_ || t == Terrain::kFlat);
+  }
+  bool terrain_enabled() const { return terrain_on_; }
+  // kFlat everywhere when terrain is disabled; kUnknown outside allocated tiles.
+  Terrain terrain(std::int32_t x, std::int32_t y) const;
+  // Fused height statistics of a cell; false when it has none.
+  // Trivially constructible on purpose: the pool is reserved untouched (pages are committed
+  // as tiles are used), like the other layers.
+  struct Elevation {
+    float mean_m, var_m2, top_m, bottom_m;
+  };
+  bool elevation(std::int32_t x, std::int32_t y, Elevation* out) const;
   // p(safe) of a known cell; NaN for an unknown one.
   double probability_safe(std::int32_t x, std::int32_t y) const;
   // Height in metres; NaN when the cell has none.
@@ -179,6 +255,12 @@ class GridMap {
   const std::int16_t* tile_height(std::int32_t slot) const {
     return height_.get() + std::int64_t{slot} * kTileCells;
   }
+  // Terrain verdicts of a tile (Terrain values); all kFlat when terrain is disabled.
+  const Terrain* tile_terrain(std::int32_t slot) const {
+    return terrain_.get() + std::int64_t{slot} * kTileCells;
+  }
+  // Direct write of a cell's terrain verdict (map loading, tests).
+  Status set_terrain(std::int32_t x, std::int32_t y, Terrain t, GridDelta* delta = nullptr);
   CellBox tiles_box() const { return tiles_box_; }  // cells covered by allocated tiles
 
   // ---- counters ----
@@ -187,6 +269,7 @@ class GridMap {
   std::uint64_t generation() const { return generation_; }
   std::uint64_t points_dropped() const { return points_dropped_; }
   std::uint64_t points_refused() const { return points_refused_; }
+  std::uint64_t height_resets() const { return height_resets_; }  // gated-out measurements
 
  private:
   struct Tile {
@@ -200,6 +283,9 @@ class GridMap {
   };
 
   std::int32_t find_or_add_tile(std::int32_t tx, std::int32_t ty);
+  struct WindowTiles;  // grid_terrain.cpp
+  Terrain judge_terrain(std::int32_t x, std::int32_t y, const WindowTiles& tiles) const;
+  const Elevation* elevation_ptr(std::int32_t x, std::int32_t y) const;
   std::uint32_t hash_index(std::int32_t tx, std::int32_t ty) const;
   bool point_to_cell(float x, float y, std::int32_t* cx, std::int32_t* cy) const;
 
@@ -208,6 +294,12 @@ class GridMap {
   std::int16_t clamp_min_q_ = 0, clamp_max_q_ = 0;
   std::unique_ptr<std::int16_t[]> logodds_;
   std::unique_ptr<std::int16_t[]> height_;
+  std::unique_ptr<Elevation[]> elevation_;  // mean NaN = no height yet
+  std::unique_ptr<Terrain[]> terrain_;
+  std::unique_ptr<std::uint32_t[]> judged_at_;  // the fuse pass that last judged the cell
+  std::uint32_t fuse_pass_ = 0;
+  bool terrain_on_ = false;
+  double tan_max_slope_ = 0.0;
   std::unique_ptr<Tile[]> tiles_;
   std::unique_ptr<std::int32_t[]> table_;  // open addressing, linear probing; -1 = empty
   std::uint32_t table_mask_ = 0;
@@ -218,6 +310,7 @@ class GridMap {
   std::uint64_t generation_ = 0;
   std::uint64_t points_dropped_ = 0;
   std::uint64_t points_refused_ = 0;
+  std::uint64_t height_resets_ = 0;
 };
 
 }  // namespace alight::kernels

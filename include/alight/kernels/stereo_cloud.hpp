@@ -10,8 +10,14 @@
 //   Method   Z = fx·B/d, X = (u−cx)·Z/fx, Y = (v−cy)·Z/fy in the rectified left camera, then
 //            p_S = R_S_rect · p_rect (R_S_rect = R1ᵀ from cv::stereoRectify). Each p_S is mapped
 //            by T_RGB_S, projected with K_rgb (plus the RGB camera's plumb-bob distortion when it
-//            is non-zero) and labelled from the nearest label pixel. A point outside the RGB view
-//            is kUnknown, which is unsafe.
+//            is non-zero) and labelled from the nearest label pixel. A point outside the RGB view,
+//            or within border_px of its edge, is kUnknown (no class: no semantic evidence).
+//   Noise    Each point carries its depth standard deviation σ_z = z²·σ_d / (fx·B), σ_d the
+//            matcher's disparity noise (disparity_sigma_px). Points with σ_z above
+//            max_depth_sigma_m are dropped: the usable range follows from the rig
+//            (z_max = sqrt(max_depth_sigma_m·fx·B / σ_d)) rather than from a fixed distance.
+//            Pixels within border_px of the disparity image's edge give no point: the matcher's
+//            window and the rectification's fill make them the least trustworthy.
 //   Params   StereoCloudConfig below (units in the names).
 //   Memory   per-column and per-row ray tables sized at configure (width + height floats × 2);
 //            process() never allocates. Points beyond a buffer's capacity are counted in
@@ -59,9 +65,11 @@ struct RectifiedStereo {
 struct LabelledPoints {
   std::vector<float> x, y, z;       // metres, in S
   std::vector<std::uint8_t> label;  // SemanticClass values
+  std::vector<float> sigma;         // depth standard deviation σ_z, metres
   std::size_t size = 0;
 
   void reserve(std::size_t capacity) {
+    sigma.resize(capacity);
     x.resize(capacity);
     y.resize(capacity);
     z.resize(capacity);
@@ -79,6 +87,8 @@ struct StereoCloudStats {
   std::uint64_t non_finite = 0;         // NaN or ±inf disparity or coordinates
   std::uint64_t behind_camera = 0;      // z ≤ 0 in S (only possible after the rotation)
   std::uint64_t beyond_range = 0;       // ‖p_S‖ > max_range_m
+  std::uint64_t too_uncertain = 0;      // σ_z > max_depth_sigma_m
+  std::uint64_t border = 0;             // within border_px of the disparity image's edge
   std::uint64_t outside_rgb = 0;        // not dropped: labelled kUnknown (unsafe)
   std::uint64_t overflow = 0;           // dropped because an output buffer was full
   std::uint64_t safe = 0, unsafe = 0;   // points written
@@ -87,9 +97,12 @@ struct StereoCloudStats {
 };
 
 struct StereoCloudConfig {
-  double min_disparity_px = 0.0;  // disparities at or below this are invalid
-  double max_range_m = 20.0;      // points farther from the S origin are dropped
-  int pixel_stride = 1;           // visit every n-th pixel in x and y (≥ 1)
+  double min_disparity_px = 0.0;      // disparities at or below this are invalid
+  double max_range_m = 20.0;          // points farther from the S origin are dropped
+  int pixel_stride = 1;               // visit every n-th pixel in x and y (≥ 1)
+  int border_px = 0;                  // image margin without evidence (disparity and RGB)
+  double disparity_sigma_px = 0.175;  // σ_d of the matcher
+  double max_depth_sigma_m = 1e9;     // points with a larger σ_z are dropped
   // Classes that count as safe, indexed by SemanticClass value (0..254); 255 is never safe.
   std::array<bool, 256> safe_classes = default_safe_classes();
 
