@@ -22,14 +22,19 @@ nodes:
   - {name: disparity, stage: disparity,
      params: {num_disparities: 64, block_size: 7, p1: 8, p2: 32},
      deadline_ms: 150, core: 0}
-  - {name: cloud, stage: cloud, params: {pixel_stride: 2, max_range_m: 7}, deadline_ms: 10,
-     thread: geometry}
+  # The usable range follows from each point's depth sigma (z^2 sigma_d / (f B)) rather than
+  # from a fixed distance: about 5.5 m for a 5 cm baseline, 8.6 m for 12 cm (docs/landing-map.md).
+  - {name: cloud, stage: cloud, params: {pixel_stride: 2}, deadline_ms: 10, thread: geometry}
+  # The terrain veto: raw heights, before any smoothing, for the grid's slope/step test.
+  - {name: veto, stage: veto, params: {cell_size_m: 0.1}, deadline_ms: 10, thread: geometry}
   - {name: voxel, stage: voxel, params: {leaf_size_m: 0.1}, deadline_ms: 10, thread: geometry}
   - {name: outliers, stage: outliers, params: {mean_k: 10, stddev_mul: 1.0}, deadline_ms: 10,
      thread: geometry}
   - {name: mls, stage: mls, params: {search_radius_m: 0.25, polynomial_order: 2},
      deadline_ms: 20, on_miss: degrade, thread: geometry}
-  - {name: planes, stage: planes, params: {max_slope_deg: 15, distance_threshold_m: 0.05},
+  # A point on no plane is left to the grid's terrain test (off_plane_unsafe: false).
+  - {name: planes, stage: planes,
+     params: {max_slope_deg: 15, distance_threshold_m: 0.05, off_plane_unsafe: false},
      deadline_ms: 20, thread: geometry}
   - {name: grid, stage: grid, params: {cell_size_m: 0.1}, deadline_ms: 10, thread: map}
   - {name: assess, stage: assess, params: {drone_diameter_m: 0.27, alpha: 0.65, beta: 0.35},
@@ -44,6 +49,8 @@ edges:
   - {from: disparity.disparity, to: cloud.disparity, capacity: 4, overflow: drop_oldest}
   - {from: cloud.safe, to: voxel.in, capacity: 2, overflow: block}
   - {from: cloud.unsafe, to: planes.unsafe, capacity: 8, overflow: block}
+  - {from: cloud.raw, to: veto.raw, capacity: 2, overflow: block}
+  - {from: veto.heights, to: grid.heights, capacity: 8, overflow: block}
   - {from: voxel.out, to: outliers.in, capacity: 2, overflow: block}
   - {from: outliers.out, to: mls.in, capacity: 2, overflow: block}
   - {from: mls.out, to: planes.safe, capacity: 2, overflow: block}

@@ -15,8 +15,9 @@ void register_builtin_stages(engine::StageRegistry& r) {
   r.add<VoxelStage>("voxel", "voxel-grid centroid downsampling");
   r.add<OutliersStage>("outliers", "statistical outlier removal");
   r.add<MlsStage>("mls", "moving least squares smoothing");
+  r.add<VetoStage>("veto", "raw stereo heights per cell, with their uncertainty (terrain veto)");
   r.add<PlanesStage>("planes", "RANSAC planes in W with slope and roughness limits");
-  r.add<GridStage>("grid", "the growing 2D log-odds map of safe cells");
+  r.add<GridStage>("grid", "the growing 2D map: semantic log-odds and fused terrain");
   r.add<AssessStage>("assess", "landing-patch search with J = alpha*J_d + beta/J_un");
   r.add<MapReportStage>("map_report", "saves and renders the map, scores it against truth");
   r.add<PlanStage>("plan", "min-snap approach and descent to the final site");

@@ -67,6 +67,58 @@ Status MlsStage::process(engine::Context& ctx) {
   return Status::ok();
 }
 
+// --- veto ----------------------------------------------------------------------------
+
+void VetoStage::declare(ParamTable<Config>& t) {
+  t.add("cell_size_m", &Config::cell_size_m, "m", "cell edge; must equal the grid's", 0.01, 10);
+  t.add("max_height_sigma_m", &Config::max_height_sigma_m, "m",
+        "points less certain than this in height give no height evidence", 1e-3, 100);
+  t.add("points_per_measurement", &Config::points_per_measurement, "points",
+        "points that share one stereo error (block_size^2 / pixel_stride^2 of the matcher "
+        "and the cloud stage)",
+        1, 1e6);
+  t.add("confidence_sigmas", &Config::confidence_sigmas, "sigma",
+        "margin of the per-cell top and bottom bounds", 0, 10);
+}
+Status VetoStage::configure(const Config& c) {
+  config_ = c;
+  kernels::HeightBinnerConfig k;
+  k.cell_size_m = c.cell_size_m;
+  k.max_sigma_m = c.max_height_sigma_m;
+  k.points_per_measurement = c.points_per_measurement;
+  k.confidence_sigmas = c.confidence_sigmas;
+  k.max_cells = kMaxHeightCells;
+  return binner_.configure(k);
+}
+Status VetoStage::start(engine::StartContext& sc) {
+  std::shared_ptr<const RigCalibration> rig;
+  ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
+  T_B_S_ = rig->T_B_S;
+  sc.board().put<double>(kBoardHeightsCell, std::make_shared<const double>(config_.cell_size_m));
+  const double cell = config_.cell_size_m;
+  heights.set_slot_init([cell](Heights& h) {
+    h.cells.resize(kMaxHeightCells);
+    h.cell_size_m = cell;
+  });
+  return Status::ok();
+}
+Status VetoStage::process(engine::Context& ctx) {
+  auto h = heights.acquire();
+  if (!h) return Status(StatusCode::kResourceExhausted, "veto: pool exhausted");
+  const Cloud& c = raw.get();
+  if (c.sigma_m.size() != c.points.size())
+    return Status::make(StatusCode::kInvalidArgument,
+                        "%s: the raw cloud carries %zu sigmas for %zu points (connect the cloud "
+                        "stage's raw output)",
+                        ctx.node_name().c_str(), c.sigma_m.size(), c.points.size());
+  const Eigen::Isometry3d T_W_S(c.pose.T_W_B.matrix() * T_B_S_.matrix());
+  ALIGHT_RETURN_IF_ERROR(binner_.run(c.points, c.sigma_m.data(), T_W_S, h->cells.data(),
+                                     static_cast<std::int32_t>(h->cells.size()), &h->n, &stats_));
+  h->pose = c.pose;
+  heights.publish(std::move(h));
+  return Status::ok();
+}
+
 // --- planes ----------------------------------------------------------------------------
 
 void PlanesStage::declare(ParamTable<Config>& t) {
@@ -80,6 +132,9 @@ void PlanesStage::declare(ParamTable<Config>& t) {
   t.add("min_inliers", &Config::min_inliers, "points", "smallest plane kept", 3, 1e6);
   t.add("max_iterations", &Config::max_iterations, "", "RANSAC hypotheses per plane", 1, 1e6);
   t.add("seed", &Config::seed, "", "RANSAC seed (reproducible results)", 0, 9e18);
+  t.add("off_plane_unsafe", &Config::off_plane_unsafe,
+        "a safe-class point on no plane is unsafe evidence (false: no evidence, for graphs "
+        "whose grid judges terrain from the veto's raw heights)");
 }
 Status PlanesStage::configure(const Config& c) {
   config_ = c;
@@ -92,13 +147,13 @@ Status PlanesStage::configure(const Config& c) {
   k.use_axis = true;
   k.axis = Eigen::Vector3d::UnitZ();  // world z, against gravity
   k.axis_eps_deg = c.max_slope_deg;
+  world_.reserve(kMaxCloudPoints);
   return ransac_.configure(k, kMaxCloudPoints);
 }
 Status PlanesStage::start(engine::StartContext& sc) {
   std::shared_ptr<const RigCalibration> rig;
   ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
   T_B_S_ = rig->T_B_S;
-  world_.reserve(kMaxCloudPoints);
   evidence.set_slot_init([](Evidence& e) {
     e.xy_safe.resize(2 * kMaxCloudPoints);
     e.z_safe.resize(kMaxCloudPoints);
@@ -128,6 +183,12 @@ Status PlanesStage::classify(const Cloud& s, const Cloud& u, Evidence* e) {
   const Eigen::Vector3d origin = s.pose.T_W_B.translation();
   const Eigen::Vector3f t_rel = (t - origin).cast<float>();
   const std::size_t n = s.points.size();
+  // Every per-point array (world_, the RANSAC assignment, the evidence) holds kMaxCloudPoints.
+  if (n > kMaxCloudPoints)
+    return Status::make(StatusCode::kResourceExhausted,
+                        "planes: %zu safe points exceed the capacity of %zu (raise the voxel "
+                        "leaf size or the pixel stride)",
+                        n, kMaxCloudPoints);
   world_.resize(n);
   world_.origin_m = origin;
   for (std::size_t i = 0; i < n; ++i) {
@@ -173,7 +234,12 @@ Status PlanesStage::classify(const Cloud& s, const Cloud& u, Evidence* e) {
   for (std::size_t i = 0; i < n; ++i) {
     if (!std::isfinite(world_.x[i])) continue;
     const std::int32_t p = i < assignment.size() ? assignment[i] : -1;
-    const bool ok = p >= 0 && static_cast<std::size_t>(p) < np && landable[p];
+    const bool on_plane = p >= 0 && static_cast<std::size_t>(p) < np;
+    // With the grid's terrain test downstream, a point on no plane is no evidence: it may be
+    // noise, a surface RANSAC had no plane left for, or a real obstacle, and the terrain test
+    // decides which on the raw heights. Without it (the paper's rule), it is unsafe.
+    if (!on_plane && !config_.off_plane_unsafe) continue;
+    const bool ok = on_plane && landable[p];
     const double x = world_.x[i] + origin.x(), y = world_.y[i] + origin.y();
     if (ok) {
       e->xy_safe[2 * ns] = static_cast<float>(x);

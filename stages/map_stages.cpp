@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "alight/kernels/grid_io.hpp"
+#include "alight/stages/geometry_stages.hpp"
 #include "alight/vision/map_image.hpp"
 
 namespace alight::stages {
@@ -41,7 +42,23 @@ void GridStage::declare(ParamTable<Config>& t) {
   t.add("p_clamp_max", &Config::p_clamp_max, "", "upper clamp of p(safe)", 0.5, 1);
   t.add("p_safe_threshold", &Config::p_safe_threshold, "", "a cell is safe from this p", 0.5, 1);
   t.add("height_blend", &Config::height_blend, "",
-        "weight of a frame's mean height in a cell's height", 0.001, 1);
+        "weight of a frame's mean height in a cell's height (terrain off)", 0.001, 1);
+  t.add("terrain", &Config::terrain,
+        "judge slope, roughness and steps on the fused heights (off: log-odds alone)");
+  t.add("footprint_radius_cells", &Config::footprint_radius_cells, "cells",
+        "terrain window half-width: (2r+1)^2 cells around each cell", 0, 8);
+  t.add("slope_radius_cells", &Config::slope_radius_cells, "cells",
+        "half-width of the window on which a flat verdict certifies the slope", 0, 8);
+  t.add("max_slope_deg", &Config::max_slope_deg, "deg", "steepest landable surface", 0.1, 89);
+  t.add("max_roughness_m", &Config::max_roughness_m, "m",
+        "farthest a landable surface may lie from its footprint plane", 1e-3, 10);
+  t.add("confidence_sigmas", &Config::confidence_sigmas, "sigma",
+        "margin of a flat terrain verdict, in standard deviations", 0, 10);
+  t.add("hazard_sigmas", &Config::hazard_sigmas, "sigma",
+        "margin of a hazard terrain verdict, in standard deviations", 0, 10);
+  t.add("gate_sigmas", &Config::gate_sigmas, "sigma",
+        "a height this far from the fused one replaces it (the scene changed)", 0.1, 100);
+  t.add("min_sigma_m", &Config::min_sigma_m, "m", "floor of a fused height's sigma", 1e-4, 1);
 }
 Status GridStage::configure(const Config& c) {
   kernels::GridMap::Config g;
@@ -54,9 +71,25 @@ Status GridStage::configure(const Config& c) {
   g.p_safe_threshold = c.p_safe_threshold;
   g.height_blend = c.height_blend;
   g.max_points_per_frame = static_cast<std::int32_t>(2 * (1 << 18));
+  g.terrain.enabled = c.terrain;
+  g.terrain.footprint_radius_cells = c.footprint_radius_cells;
+  g.terrain.slope_radius_cells = c.slope_radius_cells;
+  g.terrain.max_slope_deg = c.max_slope_deg;
+  g.terrain.max_roughness_m = c.max_roughness_m;
+  g.terrain.confidence_sigmas = c.confidence_sigmas;
+  g.terrain.hazard_sigmas = c.hazard_sigmas;
+  g.terrain.gate_sigmas = c.gate_sigmas;
+  g.terrain.min_sigma_m = c.min_sigma_m;
   return map_->configure(g);
 }
 Status GridStage::start(engine::StartContext& sc) {
+  // The veto stage bins heights into cells of its own cell_size_m: they must be the grid's.
+  const auto veto_cell = sc.board().get<double>(kBoardHeightsCell);
+  if (veto_cell && std::fabs(*veto_cell - map_->config().cell_size_m) > 1e-9)
+    return Status::make(StatusCode::kInvalidArgument,
+                        "grid: cell_size_m = %g but the veto stage bins heights into %g m cells "
+                        "(set veto.cell_size_m to the grid's)",
+                        map_->config().cell_size_m, *veto_cell);
   sc.board().put<kernels::GridMap>("grid_map", map_);
   return Status::ok();
 }
@@ -66,6 +99,12 @@ Status GridStage::process(engine::Context&) {
   const Evidence& e = evidence.get();
   ALIGHT_RETURN_IF_ERROR(map_->update(e.xy_safe.data(), e.n_safe, e.xy_unsafe.data(), e.n_unsafe,
                                       &u->delta, e.z_safe.data()));
+  const Heights& h = heights.get();
+  if (std::fabs(h.cell_size_m - map_->config().cell_size_m) > 1e-9)
+    return Status::make(StatusCode::kInvalidArgument,
+                        "grid: heights binned into %g m cells, the grid's are %g m", h.cell_size_m,
+                        map_->config().cell_size_m);
+  ALIGHT_RETURN_IF_ERROR(map_->fuse_heights(h.cells.data(), h.n, &u->delta));
   u->map = map_.get();
   u->pose = e.pose;
   update.publish(std::move(u));
@@ -176,6 +215,7 @@ Status MapReportStage::process(engine::Context&) {
   return Status::ok();
 }
 void MapReportStage::stop() {
+  summarize_terrain();
   // Off the hot path: the run is over.
   namespace fs = std::filesystem;
   const std::string yaml = (fs::path(config_.out_dir) / "map.yaml").string();
@@ -243,6 +283,39 @@ void MapReportStage::score_against_truth(std::vector<std::int64_t>* false_safe) 
                              : 1;
   }
 }
+void MapReportStage::summarize_terrain() {
+  terrain_ = TerrainSummary{};
+  if (!map_->terrain_enabled()) return;
+  terrain_.enabled = true;
+  std::vector<float> sigma;
+  for (std::int32_t slot = 0; slot < map_->num_tiles(); ++slot) {
+    const std::int32_t x0 = map_->tile_x(slot) * kernels::GridMap::kTileSide;
+    const std::int32_t y0 = map_->tile_y(slot) * kernels::GridMap::kTileSide;
+    for (int ly = 0; ly < kernels::GridMap::kTileSide; ++ly)
+      for (int lx = 0; lx < kernels::GridMap::kTileSide; ++lx) {
+        kernels::GridMap::Elevation e;
+        if (!map_->elevation(x0 + lx, y0 + ly, &e)) continue;
+        ++terrain_.with_height;
+        switch (map_->terrain(x0 + lx, y0 + ly)) {
+          case kernels::Terrain::kFlat:
+            ++terrain_.flat;
+            break;
+          case kernels::Terrain::kHazard:
+            ++terrain_.hazard;
+            break;
+          case kernels::Terrain::kUnknown:
+            ++terrain_.unknown;
+            break;
+        }
+        sigma.push_back(std::sqrt(e.var_m2));
+      }
+  }
+  if (sigma.empty()) return;
+  std::sort(sigma.begin(), sigma.end());
+  terrain_.sigma_p50_m = sigma[sigma.size() / 2];
+  terrain_.sigma_p90_m = sigma[(sigma.size() - 1) * 9 / 10];
+}
+
 Status MapReportStage::write_sites_csv(const std::string& path,
                                        const std::vector<std::int64_t>& false_safe) const {
   std::FILE* f = std::fopen(path.c_str(), "w");
@@ -284,6 +357,17 @@ std::string MapReportStage::report_text() const {
       os << "chosen patches judged whole on the true surface (slope, roughness, obstacles): "
          << unsafe_patches_ << " unsafe of " << distinct_patches_ << " distinct\n";
   }
+  if (terrain_.enabled) {
+    char buf[300];
+    std::snprintf(buf, sizeof(buf),
+                  "terrain: %lld cells with heights: %lld flat, %lld hazard, %lld undecided; "
+                  "height sigma p50 %.1f cm, p90 %.1f cm\n",
+                  static_cast<long long>(terrain_.with_height),
+                  static_cast<long long>(terrain_.flat), static_cast<long long>(terrain_.hazard),
+                  static_cast<long long>(terrain_.unknown), 100 * terrain_.sigma_p50_m,
+                  100 * terrain_.sigma_p90_m);
+    os << buf;
+  }
   return os.str();
 }
 std::string MapReportStage::report_json() const {
@@ -303,6 +387,11 @@ std::string MapReportStage::report_json() const {
       os << ", \"distinct_chosen_patches\": " << distinct_patches_
          << ", \"unsafe_chosen_patches_whole\": " << unsafe_patches_;
   }
+  if (terrain_.enabled)
+    os << ", \"terrain\": {\"cells_with_height\": " << terrain_.with_height
+       << ", \"flat\": " << terrain_.flat << ", \"hazard\": " << terrain_.hazard
+       << ", \"undecided\": " << terrain_.unknown << ", \"sigma_p50_m\": " << terrain_.sigma_p50_m
+       << ", \"sigma_p90_m\": " << terrain_.sigma_p90_m << "}";
   if (!error_.empty()) os << ", \"error\": \"" << error_ << "\"";
   os << "}";
   return os.str();

@@ -1,5 +1,6 @@
 #include "alight/stages/perception_stages.hpp"
 
+#include <algorithm>
 #include <opencv2/core.hpp>
 
 namespace alight::stages {
@@ -29,13 +30,26 @@ void copy_points(const kernels::LabelledPoints& src, bool keep_unknown, kernels:
   dst.width = static_cast<std::uint32_t>(n);
   dst.height = 1;
 }
+
+// Appends every point of src, with its σ_z, to dst (raw: all classes, for the terrain veto).
+void append_raw(const kernels::LabelledPoints& src, Cloud& dst) {
+  const std::size_t n0 = dst.points.size();
+  dst.points.resize(n0 + src.size);
+  dst.sigma_m.resize(n0 + src.size);
+  std::copy_n(src.x.begin(), src.size, dst.points.x.begin() + n0);
+  std::copy_n(src.y.begin(), src.size, dst.points.y.begin() + n0);
+  std::copy_n(src.z.begin(), src.size, dst.points.z.begin() + n0);
+  std::copy_n(src.sigma.begin(), src.size, dst.sigma_m.begin() + n0);
+}
 }  // namespace
 
 // --- segment ---------------------------------------------------------------------------
 
 void SegmentStage::declare(ParamTable<Config>& t) {
-  t.add("mode", &Config::mode, "model: run the network; ground_truth: the frame's labels",
-        {"model", "ground_truth"});
+  t.add("mode", &Config::mode,
+        "model: run the network; ground_truth: the frame's labels; none: every pixel a "
+        "landing candidate (no semantic evidence: geometry alone decides)",
+        {"model", "ground_truth", "none"});
   t.add("model_path", &Config::model_path, "ONNX model file");
   t.add("class_table_path", &Config::class_table_path, "class table YAML");
   t.add("input_width", &Config::input_width, "px", "network input width", 16, 4096);
@@ -72,6 +86,11 @@ Status SegmentStage::process(engine::Context&) {
   auto out = labels.acquire();
   if (!out) return Status(StatusCode::kResourceExhausted, "segment: label pool exhausted");
   const Frame& f = frame.get();
+  if (config_.mode == "none") {
+    out->labels.setTo(static_cast<int>(SemanticClass::kSafeLanding));
+    labels.publish(std::move(out));
+    return Status::ok();
+  }
   Status s = config_.mode == "model"
                  ? model_.segment(f.rgb, out->labels)
                  : vision::SegmentationModel::copy_ground_truth(f.labels, out->labels);
@@ -157,6 +176,12 @@ void CloudStage::declare(ParamTable<Config>& t) {
   t.add("pixel_stride", &Config::pixel_stride, "px", "use every n-th pixel in x and y", 1, 16);
   t.add("min_disparity_px", &Config::min_disparity_px, "px", "disparities at or below are invalid",
         0, 1e3);
+  t.add("border_px", &Config::border_px, "px",
+        "image margin (disparity and RGB) that gives no evidence", 0, 512);
+  t.add("disparity_sigma_px", &Config::disparity_sigma_px, "px",
+        "the matcher's disparity noise: sigma_z = z^2 sigma_d / (f B)", 1e-3, 10);
+  t.add("max_depth_sigma_m", &Config::max_depth_sigma_m, "m",
+        "points with a larger depth sigma are dropped (sets the usable range)", 1e-3, 1e3);
   t.add("unknown_is_unsafe", &Config::unknown_is_unsafe,
         "points outside the RGB view count as unsafe evidence (default: no evidence)");
 }
@@ -175,6 +200,9 @@ Status CloudStage::start(engine::StartContext& sc) {
   kc.max_range_m = config_.max_range_m;
   kc.pixel_stride = config_.pixel_stride;
   kc.min_disparity_px = config_.min_disparity_px;
+  kc.border_px = config_.border_px;
+  kc.disparity_sigma_px = config_.disparity_sigma_px;
+  kc.max_depth_sigma_m = config_.max_depth_sigma_m;
   ALIGHT_RETURN_IF_ERROR(kernel_.configure(kc, *rect, rig->rgb, rig->T_RGB_S));
   const std::size_t s = static_cast<std::size_t>(config_.pixel_stride);
   capacity_ = (static_cast<std::size_t>(rect->width) / s + 1) * (rect->height / s + 1);
@@ -187,13 +215,18 @@ Status CloudStage::start(engine::StartContext& sc) {
   };
   safe.set_slot_init(init);
   unsafe.set_slot_init(init);
+  raw.set_slot_init([cap](Cloud& c) {
+    c.points.reserve(2 * cap);
+    c.sigma_m.reserve(2 * cap);
+  });
   return Status::ok();
 }
 
 Status CloudStage::process(engine::Context&) {
   auto s = safe.acquire();
   auto u = unsafe.acquire();
-  if (!s || !u) return Status(StatusCode::kResourceExhausted, "cloud: pool exhausted");
+  auto r = raw.acquire();
+  if (!s || !u || !r) return Status(StatusCode::kResourceExhausted, "cloud: pool exhausted");
   const Disparity& d = disparity.get();
   const cv::Mat& lab = labels.get().labels;
   stats_.reset();
@@ -208,15 +241,23 @@ Status CloudStage::process(engine::Context&) {
   totals_.non_finite += stats_.non_finite;
   totals_.behind_camera += stats_.behind_camera;
   totals_.beyond_range += stats_.beyond_range;
+  totals_.too_uncertain += stats_.too_uncertain;
+  totals_.border += stats_.border;
   totals_.outside_rgb += stats_.outside_rgb;
   totals_.safe += stats_.safe;
   totals_.unsafe += stats_.unsafe;
   copy_points(safe_pts_, true, s->points);
   copy_points(unsafe_pts_, config_.unknown_is_unsafe, u->points);
+  r->points.clear();
+  r->sigma_m.clear();
+  append_raw(safe_pts_, *r);
+  append_raw(unsafe_pts_, *r);
   s->pose = d.pose;
   u->pose = d.pose;
+  r->pose = d.pose;
   safe.publish(std::move(s));
   unsafe.publish(std::move(u));
+  raw.publish(std::move(r));
   return Status::ok();
 }
 

@@ -26,9 +26,10 @@ namespace fs = std::filesystem;
 constexpr int kFrames = 24;
 
 // Update when the pipeline's output changes on purpose: run this test and copy the digest it
-// prints. It pins down every message of the replay (frames, labels, disparity, clouds,
-// evidence, map updates, sites) on x86-64.
-constexpr std::uint64_t kGoldenDigest = 0x8616aaa6350868bdull;
+// prints. It pins down every message of the replay (frames, labels, disparity, clouds, raw
+// heights, evidence, the map cells each update changed, sites) on x86-64. It is a change
+// detector only; the map's correctness is checked against the simulator's truth below.
+constexpr std::uint64_t kGoldenDigest = 0x2f0b0a812e88b3d1ull;
 
 std::string record_dataset() {
   const std::string dir = ::testing::TempDir() + "/alight_landing_dataset";

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "alight/engine/stage.hpp"
+#include "alight/kernels/height_binner.hpp"
 #include "alight/kernels/moving_least_squares.hpp"
 #include "alight/kernels/ransac_plane.hpp"
 #include "alight/kernels/statistical_outlier_removal.hpp"
@@ -14,6 +15,10 @@ namespace alight::stages {
 
 // Capacity of every cloud message and kernel buffer (points per frame).
 inline constexpr std::size_t kMaxCloudPoints = 1 << 18;
+// Cells of one frame's height evidence (a 0.1 m grid: 655 m² of ground in view).
+inline constexpr std::int32_t kMaxHeightCells = 1 << 16;
+// Board key: the veto stage's cell size, which the grid checks against its own.
+inline constexpr const char* kBoardHeightsCell = "heights_cell_size_m";
 
 // What the voxel, outliers and mls stages share: one Cloud in, one Cloud out through a
 // kernel with run(in, out), the frame's pose carried over, and pooled clouds reserved in
@@ -92,16 +97,56 @@ class MlsStage final : public CloudFilterStage<kernels::MovingLeastSquares> {
   Status process(engine::Context& ctx) override;
 };
 
+// veto — the geometric evidence that the network cannot overrule: every stereo point of the
+// frame, whatever its class and BEFORE any smoothing (voxel and MLS would erase a kerb or a
+// 10 cm object), binned into the grid's cells in W with the uncertainty it carries from the
+// rig (kernels::HeightBinner: weighted mean height and its variance, bounds on the cell's top
+// and bottom). The grid fuses these over frames and judges slope, roughness and steps at the
+// drone's footprint scale (GridMap terrain).
+//   inputs:  raw (Cloud in S with sigma_m, the cloud stage's raw output)
+//   outputs: heights (Heights in W)
+//   params:  cell_size_m (0.1, must equal the grid's), max_height_sigma_m (0.25),
+//            points_per_measurement (12.25 = 7² / 2²: the matcher's 7 px block over the cloud's
+//            2 px stride), confidence_sigmas (3)
+//   memory:  kMaxHeightCells samples per pooled message + the binner's 2.6 MiB of scratch
+//   publishes on the board: "heights_cell_size_m"
+//   example: {name: veto, stage: veto, params: {cell_size_m: 0.1}}
+class VetoStage final : public engine::Stage {
+ public:
+  struct Config {
+    double cell_size_m = 0.1;
+    double max_height_sigma_m = 0.25;
+    double points_per_measurement = 12.25;
+    double confidence_sigmas = 3.0;
+  };
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status start(engine::StartContext& sc) override;
+  Status process(engine::Context& ctx) override;
+  engine::Input<Cloud> raw{this, "raw"};
+  engine::Output<Heights> heights{this, "heights"};
+  const kernels::HeightBinnerStats& stats() const { return stats_; }
+
+ private:
+  Config config_;
+  kernels::HeightBinner binner_;
+  kernels::HeightBinnerStats stats_;
+  Transform T_B_S_ = Transform::Identity();
+};
+
 // planes — moves the points into the world frame (T_W_B · T_B_S) and extracts planes. A
 // plane is landable if it lies within max_slope_deg of horizontal and its inliers span at
 // least min_plane_extent_m along both world axes (default 0.5 m, the paper's patch side:
 // a box top or a step smaller than the patch cannot hold the drone). A safe point is an
-// inlier (within distance_threshold_m) of a landable plane; every other point, and every
-// unsafe-class point, becomes unsafe evidence.
+// inlier (within distance_threshold_m) of a landable plane; an inlier of a plane that is not
+// landable, and every unsafe-class point, is unsafe evidence. A point on no plane is unsafe
+// evidence too (the paper's rule), unless off_plane_unsafe is false: then it is no evidence,
+// for graphs whose grid judges terrain from the veto stage's raw heights.
 //   inputs:  safe (Cloud in S), unsafe (Cloud in S)
 //   outputs: evidence (Evidence in W)
 //   params:  max_slope_deg (15), distance_threshold_m (0.05), min_plane_extent_m (0.5),
-//            max_planes (3, at most 64), min_inliers (10), max_iterations (200), seed
+//            max_planes (3, at most 64), min_inliers (10), max_iterations (200), seed,
+//            off_plane_unsafe (true)
 class PlanesStage final : public engine::Stage {
  public:
   static constexpr std::size_t kMaxPlanes = 64;
@@ -113,6 +158,7 @@ class PlanesStage final : public engine::Stage {
     int min_inliers = 10;
     int max_iterations = 200;
     std::int64_t seed = 7;
+    bool off_plane_unsafe = true;
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);

@@ -14,12 +14,23 @@
 
 namespace alight::stages {
 
-// grid — the growing 2D map of 0.1 m cells with OctoMap-style log-odds of "safe".
-//   inputs:  evidence (Evidence in W)
+// grid — the growing 2D map of 0.1 m cells: OctoMap-style log-odds of "safe" from the
+// semantic evidence, and a fused elevation with a terrain verdict from the raw heights.
+//   inputs:  evidence (Evidence in W, from planes), heights (Heights in W, from veto)
 //   outputs: update (GridUpdate: the frame's GridDelta and a pointer to the map)
+//   combine: a cell is safe iff p(safe) >= p_safe_threshold AND its terrain is flat: the
+//            footprint window of (2 footprint_radius_cells + 1)^2 cells lies within
+//            max_roughness_m of a plane tilted <= max_slope_deg, with confidence_sigmas of
+//            margin on every height. A certain step, object, hole or slope is a hazard (unsafe,
+//            whatever the network said); anything in between is unknown (never safe).
 //   params:  cell_size_m (0.1), max_tiles (4096 tiles of 64x64 cells = 0.17 km^2),
 //            p_hit (0.7), p_miss (0.4), p_clamp_min (0.1192), p_clamp_max (0.971),
-//            p_safe_threshold (0.95), height_blend (0.25: weight of a frame's mean height)
+//            p_safe_threshold (0.95), height_blend (0.25, used only with terrain off),
+//            terrain (true), footprint_radius_cells (1), slope_radius_cells (2: a flat
+//            verdict certifies the slope over the 0.5 m patch), max_slope_deg (15),
+//            max_roughness_m (0.05), confidence_sigmas (1, of a flat verdict),
+//            hazard_sigmas (3, of a hazard verdict), gate_sigmas (3),
+//            min_sigma_m (0.005)
 //   full:    beyond max_tiles new cells are refused and counted (see grid_map.hpp)
 //   memory:  max_tiles x 16 KiB, reserved in configure()
 //   publishes on the board: "grid_map" (the map, for assess and map_report on this thread)
@@ -34,12 +45,22 @@ class GridStage final : public engine::Stage {
     double p_clamp_max = 0.971;
     double p_safe_threshold = 0.95;
     double height_blend = 0.25;
+    bool terrain = true;
+    int footprint_radius_cells = 1;
+    int slope_radius_cells = 2;
+    double max_slope_deg = 15.0;
+    double max_roughness_m = 0.05;
+    double confidence_sigmas = 1.0;
+    double hazard_sigmas = 3.0;
+    double gate_sigmas = 3.0;
+    double min_sigma_m = 0.005;
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
   Status start(engine::StartContext& sc) override;
   Status process(engine::Context& ctx) override;
   engine::Input<Evidence> evidence{this, "evidence"};
+  engine::Input<Heights> heights{this, "heights"};
   engine::Output<GridUpdate> update{this, "update"};
   const kernels::GridMap& map() const { return *map_; }
 
@@ -94,7 +115,9 @@ class AssessStage final : public engine::Stage, public engine::Reporter {
 //            cells, and its false-safe cells when there is a ground truth), ≤ 4096 kept;
 //            when the truth can judge whole patches (TruthMap::patch_safe, the simulator),
 //            also counts the distinct chosen patches that fail the slope/roughness limits
-//            or hold an obstacle on the true surface
+//            or hold an obstacle on the true surface; with the grid's terrain test, reports
+//            how many cells with heights are flat, hazards or undecided, and the p50/p90 of
+//            their height sigma (why a map stays unknown: too noisy to decide 5 cm)
 class MapReportStage final : public engine::Stage, public engine::Reporter {
  public:
   struct Config {
@@ -122,6 +145,14 @@ class MapReportStage final : public engine::Stage, public engine::Reporter {
  private:
   // At stop: the accuracy and the false-safe cells of each chosen site (needs truth_).
   void score_against_truth(std::vector<std::int64_t>* false_safe_per_site);
+  // At stop: how the terrain layer judged the cells it has heights for.
+  void summarize_terrain();
+  struct TerrainSummary {
+    bool enabled = false;
+    std::int64_t with_height = 0, flat = 0, hazard = 0, unknown = 0;
+    double sigma_p50_m = 0, sigma_p90_m = 0;
+  };
+  TerrainSummary terrain_;
   Status write_sites_csv(const std::string& path,
                          const std::vector<std::int64_t>& false_safe_per_site) const;
 

@@ -2,8 +2,10 @@
 //
 //   driver ─Frame─▶ segment ─Labels─┐
 //      └──Frame─▶ disparity ─Disparity─▶ cloud ─Cloud(safe)─▶ voxel ▶ outliers ▶ mls ▶ planes
-//                                           └──Cloud(unsafe)─────────────────────────▶ planes
-//   planes ─Evidence─▶ grid ─GridUpdate─▶ assess ─Site─▶ plan / sinks
+//                                           ├──Cloud(unsafe)─────────────────────────▶ planes
+//                                           └──Cloud(raw, σ)─▶ veto ─Heights─┐
+//   planes ─Evidence─────────────────────────────────────────────▶ grid ◀────┘
+//   grid ─GridUpdate─▶ assess ─Site─▶ plan / sinks
 //
 // Blackboard keys (static data published at start by the driver):
 //   "rig"           RigCalibration of the camera rig
@@ -38,7 +40,16 @@ struct Disparity {
 // Points in the left stereo frame S, with the pose that takes them to the world.
 struct Cloud {
   kernels::PointCloud points;
-  Pose pose;  // T_W_B of the frame
+  std::vector<float> sigma_m;  // per point depth σ_z (metres); empty unless the producer says
+  Pose pose;                   // T_W_B of the frame
+};
+
+// One frame's per-cell height evidence in W, for the grid's terrain layer (veto stage).
+struct Heights {
+  std::vector<kernels::HeightSample> cells;  // capacity reserved at start; n used
+  std::int32_t n = 0;
+  double cell_size_m = 0.1;
+  Pose pose;
 };
 
 // Evidence for the grid, in the world frame W: interleaved (x, y) pairs.
@@ -97,6 +108,8 @@ inline void hash_value(engine::Hasher& h, const Frame& f) {
   hash_mat(h, f.left);
   hash_mat(h, f.right);
   hash_mat(h, f.rgb);
+  hash_mat(h, f.depth);
+  hash_mat(h, f.labels);
   hash_pose(h, f.pose);
 }
 inline void hash_value(engine::Hasher& h, const Labels& l) {
@@ -112,18 +125,51 @@ inline void hash_value(engine::Hasher& h, const Cloud& c) {
   h.bytes(c.points.x.data(), n * sizeof(float));
   h.bytes(c.points.y.data(), n * sizeof(float));
   h.bytes(c.points.z.data(), n * sizeof(float));
+  h.pod(c.sigma_m.size());
+  h.bytes(c.sigma_m.data(), c.sigma_m.size() * sizeof(float));
   hash_pose(h, c.pose);
+}
+inline void hash_value(engine::Hasher& h, const Heights& m) {
+  h.pod(m.n);
+  h.pod(m.cell_size_m);
+  for (std::int32_t i = 0; i < m.n; ++i) {
+    const kernels::HeightSample& c = m.cells[i];
+    h.pod(c.x);
+    h.pod(c.y);
+    h.pod(c.mean_m);
+    h.pod(c.var_m2);
+    h.pod(c.top_m);
+    h.pod(c.bottom_m);
+  }
+  hash_pose(h, m.pose);
 }
 inline void hash_value(engine::Hasher& h, const Evidence& e) {
   h.pod(e.n_safe);
   h.pod(e.n_unsafe);
   h.bytes(e.xy_safe.data(), sizeof(float) * 2 * e.n_safe);
+  h.bytes(e.z_safe.data(), sizeof(float) * e.n_safe);
   h.bytes(e.xy_unsafe.data(), sizeof(float) * 2 * e.n_unsafe);
+  h.pod(e.planes_accepted);
+  h.pod(e.planes_rejected);
+  hash_pose(h, e.pose);
 }
+// Covers the cells the update changed, as the map holds them after it: semantic log-odds,
+// height, terrain verdict and fused elevation of every cell in the changed box.
 inline void hash_value(engine::Hasher& h, const GridUpdate& g) {
   h.pod(g.delta.frame);
   h.pod(g.delta.changed_cells);
   h.pod(g.delta.box);
+  hash_pose(h, g.pose);
+  if (!g.map || g.delta.box.empty()) return;
+  for (std::int32_t y = g.delta.box.min_y; y <= g.delta.box.max_y; ++y)
+    for (std::int32_t x = g.delta.box.min_x; x <= g.delta.box.max_x; ++x) {
+      h.pod(g.map->logodds_q(x, y));
+      const double z = g.map->height_m(x, y);
+      h.pod(z);
+      h.pod(g.map->terrain(x, y));
+      kernels::GridMap::Elevation e{};
+      if (g.map->elevation(x, y, &e)) h.pod(e);
+    }
 }
 inline void hash_value(engine::Hasher& h, const Site& s) {
   h.pod(s.site.found);

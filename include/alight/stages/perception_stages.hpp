@@ -12,9 +12,10 @@ namespace alight::stages {
 // segment — BiSeNetV2 (OpenCV DNN) labels of the RGB image, or the dataset's own labels.
 //   inputs:  frame (Frame)
 //   outputs: labels (Labels, CV_8U SemanticClass at the RGB resolution)
-//   params:  mode (model | ground_truth, default model), model_path, class_table_path,
-//            input_width / input_height (px, the network's input), threads (OpenCV),
-//            safe_logit_bias (0: plain argmax; > 0 favours the safe classes, see
+//   params:  mode (model | ground_truth | none, default model; none labels every pixel a
+//            landing candidate, so that geometry alone can be evaluated), model_path,
+//            class_table_path, input_width / input_height (px, the network's input), threads
+//            (OpenCV), safe_logit_bias (0: plain argmax; > 0 favours the safe classes, see
 //            segmentation_model.hpp)
 //   memory:  the network's blobs, allocated in start(); one label image per pooled message
 //   example: {name: segment, stage: segment, params: {mode: ground_truth}}
@@ -80,21 +81,30 @@ class DisparityStage final : public engine::Stage {
 };
 
 // cloud — disparity to points in S, each projected into the RGB image through
-// K_rgb · T_RGB_S (paper eq. 3) and labelled there. Safe-class points go on to the
-// geometric filters; the others are unsafe evidence. Points outside the RGB view are
-// unknown (unsafe).
+// K_rgb · T_RGB_S (paper eq. 3) and labelled there, each with its depth uncertainty
+// σ_z = z²·σ_d / (fx·B) from the rig's calibration. Safe-class points go on to the geometric
+// filters; the others are unsafe evidence. Points outside the RGB view (or within border_px
+// of its edge) have no class: by default they give no semantic evidence (unknown, not
+// unsafe). Every point, whatever its class, also goes out on `raw` with its σ_z for the
+// terrain veto, which must not depend on the network.
 //   inputs:  disparity (Disparity), labels (Labels)
-//   outputs: safe (Cloud in S), unsafe (Cloud in S)
-//   params:  max_range_m (20), pixel_stride (2), min_disparity_px (0),
-//            unknown_is_unsafe (false): points outside the RGB view have no class; by default
-//            they give no evidence at all (they are unknown, not unsafe)
-//   dropped and counted: invalid disparities, NaN/inf, behind the camera, beyond range
+//   outputs: safe (Cloud in S), unsafe (Cloud in S), raw (Cloud in S with sigma_m)
+//   params:  pixel_stride (2), border_px (8), disparity_sigma_px (0.175, the matcher's noise:
+//            measure yours with `alight eval disparity --dataset`; docs/landing-map.md),
+//            max_depth_sigma_m (0.25: the usable range follows from the rig, see
+//            stereo_cloud.hpp), max_range_m (20, a hard cap), min_disparity_px (0),
+//            unknown_is_unsafe (false)
+//   dropped and counted: invalid disparities, NaN/inf, behind the camera, beyond range, too
+//            uncertain, image border
 //   memory:  width·height/stride² points per output message, reserved in start()
 class CloudStage final : public engine::Stage {
  public:
   struct Config {
     double max_range_m = 20.0;
     int pixel_stride = 2;
+    int border_px = 8;
+    double disparity_sigma_px = 0.175;
+    double max_depth_sigma_m = 0.25;
     double min_disparity_px = 0.0;
     bool unknown_is_unsafe = false;
   };
@@ -107,6 +117,7 @@ class CloudStage final : public engine::Stage {
   engine::Input<Labels> labels{this, "labels"};
   engine::Output<Cloud> safe{this, "safe"};
   engine::Output<Cloud> unsafe{this, "unsafe"};
+  engine::Output<Cloud> raw{this, "raw"};
 
   const kernels::StereoCloudStats& totals() const { return totals_; }
 
