@@ -9,6 +9,9 @@ alight_test_dir(test_drivers ${CMAKE_CURRENT_SOURCE_DIR}/drivers alight_drivers 
 alight_test_dir(test_stages ${CMAKE_CURRENT_SOURCE_DIR}/stages alight_stages alight_drivers alight_alloc_counter)
 alight_test_dir(test_integration ${CMAKE_CURRENT_SOURCE_DIR}/integration
   alight_drivers alight_stages alight_alloc_counter)
+# tools/eval-landing.sh against a stub alight (no pipeline run; a few seconds).
+add_test(NAME EvalLandingScript COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_eval_landing.sh)
+set_tests_properties(EvalLandingScript PROPERTIES LABELS test_tools TIMEOUT 60)
 if(ALIGHT_WITH_PCL_REFERENCE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/pcl_reference/CMakeLists.txt)
   add_subdirectory(pcl_reference)
 endif()
