@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 
 namespace alight::stages {
 
@@ -117,6 +118,34 @@ Status VetoStage::process(engine::Context& ctx) {
   h->pose = c.pose;
   heights.publish(std::move(h));
   return Status::ok();
+}
+
+std::string VetoStage::report_text() const {
+  char buf[300];
+  std::snprintf(buf, sizeof(buf),
+                "veto: %llu points, %llu too uncertain, %llu non-finite, %llu in cells beyond "
+                "capacity; noise scale last %.2f, max %.2f\n",
+                static_cast<unsigned long long>(stats_.points_in),
+                static_cast<unsigned long long>(stats_.too_uncertain),
+                static_cast<unsigned long long>(stats_.non_finite),
+                static_cast<unsigned long long>(stats_.cells_overflowed),
+                static_cast<double>(stats_.last_noise_scale),
+                static_cast<double>(stats_.max_noise_scale));
+  return buf;
+}
+std::string VetoStage::report_json() const {
+  char buf[300];
+  std::snprintf(buf, sizeof(buf),
+                "{\"points\": %llu, \"too_uncertain\": %llu, \"non_finite\": %llu, "
+                "\"cells_overflowed\": %llu, \"noise_scale_last\": %.4f, "
+                "\"noise_scale_max\": %.4f}",
+                static_cast<unsigned long long>(stats_.points_in),
+                static_cast<unsigned long long>(stats_.too_uncertain),
+                static_cast<unsigned long long>(stats_.non_finite),
+                static_cast<unsigned long long>(stats_.cells_overflowed),
+                static_cast<double>(stats_.last_noise_scale),
+                static_cast<double>(stats_.max_noise_scale));
+  return buf;
 }
 
 // --- planes ----------------------------------------------------------------------------

@@ -358,14 +358,20 @@ std::string MapReportStage::report_text() const {
          << unsafe_patches_ << " unsafe of " << distinct_patches_ << " distinct\n";
   }
   if (terrain_.enabled) {
-    char buf[300];
+    char buf[400];
     std::snprintf(buf, sizeof(buf),
                   "terrain: %lld cells with heights: %lld flat, %lld hazard, %lld undecided; "
-                  "height sigma p50 %.1f cm, p90 %.1f cm\n",
+                  "height sigma p50 %.1f cm, p90 %.1f cm; hazard verdicts by test: slope %llu, "
+                  "off plane %llu, top %llu, bottom %llu, hole %llu\n",
                   static_cast<long long>(terrain_.with_height),
                   static_cast<long long>(terrain_.flat), static_cast<long long>(terrain_.hazard),
                   static_cast<long long>(terrain_.unknown), 100 * terrain_.sigma_p50_m,
-                  100 * terrain_.sigma_p90_m);
+                  100 * terrain_.sigma_p90_m,
+                  static_cast<unsigned long long>(map_->hazard_reasons().slope),
+                  static_cast<unsigned long long>(map_->hazard_reasons().residual),
+                  static_cast<unsigned long long>(map_->hazard_reasons().top),
+                  static_cast<unsigned long long>(map_->hazard_reasons().bottom),
+                  static_cast<unsigned long long>(map_->hazard_reasons().hole));
     os << buf;
   }
   return os.str();
@@ -391,7 +397,12 @@ std::string MapReportStage::report_json() const {
     os << ", \"terrain\": {\"cells_with_height\": " << terrain_.with_height
        << ", \"flat\": " << terrain_.flat << ", \"hazard\": " << terrain_.hazard
        << ", \"undecided\": " << terrain_.unknown << ", \"sigma_p50_m\": " << terrain_.sigma_p50_m
-       << ", \"sigma_p90_m\": " << terrain_.sigma_p90_m << "}";
+       << ", \"sigma_p90_m\": " << terrain_.sigma_p90_m
+       << ", \"hazard_by_test\": {\"slope\": " << map_->hazard_reasons().slope
+       << ", \"off_plane\": " << map_->hazard_reasons().residual
+       << ", \"top\": " << map_->hazard_reasons().top
+       << ", \"bottom\": " << map_->hazard_reasons().bottom
+       << ", \"hole\": " << map_->hazard_reasons().hole << "}}";
   if (!error_.empty()) os << ", \"error\": \"" << error_ << "\"";
   os << "}";
   return os.str();

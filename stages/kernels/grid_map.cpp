@@ -118,6 +118,7 @@ Status GridMap::configure(const Config& c) {
   tan_max_slope_ = std::tan(tc.max_slope_deg * M_PI / 180.0);
   fuse_pass_ = 0;
   height_resets_ = 0;
+  hazard_reasons_ = HazardReasons{};
   if (terrain_on_) {
     elevation_.reset(new Elevation[cells]);
     judged_at_.reset(new std::uint32_t[cells]);
@@ -176,7 +177,7 @@ std::int32_t GridMap::find_or_add_tile(std::int32_t tx, std::int32_t ty) {
   std::fill_n(terrain_.get() + std::int64_t{s} * kTileCells, kTileCells,
               terrain_on_ ? Terrain::kUnknown : Terrain::kFlat);
   if (terrain_on_) {
-    const Elevation none{std::nanf(""), 0.0f, 0.0f, 0.0f};
+    const Elevation none{std::nanf(""), 0.0f, 0.0f, 0.0f, 0.0f};
     std::fill_n(elevation_.get() + std::int64_t{s} * kTileCells, kTileCells, none);
     std::fill_n(judged_at_.get() + std::int64_t{s} * kTileCells, kTileCells, 0u);
   }

@@ -60,8 +60,9 @@ bool GridMap::elevation(std::int32_t x, std::int32_t y, Elevation* out) const {
 //   hazard  if the slope exceeds the limit by kh σ of its estimate, or the cell's height lies
 //           farther than τ from the plane by kh σ of that height, or its top (a lower bound)
 //           rises, or its bottom (an upper bound) falls, more than τ from the plane;
-//   flat    if every cell of W has a height, and the slope and the cell's height pass with
-//           k σ to spare;
+//   flat    if every cell of W has a height, the cell's height passes with k σ to spare, the
+//           footprint plane's slope is within the limit, and the slope of the wider plane
+//           (slope_radius_cells) passes with k σ to spare;
 //   unknown otherwise.
 // kh (hazard_sigmas) is wider than k (confidence_sigmas): a window makes a dozen tests at
 // once, and noise alone must not paint hazards.
@@ -139,13 +140,30 @@ Terrain GridMap::judge_terrain(std::int32_t x, std::int32_t y, const WindowTiles
   if (!centre) return Terrain::kUnknown;
   const WindowPlane foot = fit_window(elevation_at, x, y, r, cell, *centre, tau, kh);
   // Most of the footprint certainly higher: the cell is the bottom of a hole or a ditch.
-  if (2 * foot.higher > foot.known - 1) return Terrain::kHazard;
+  if (2 * foot.higher > foot.known - 1) {
+    ++hazard_reasons_.hole;
+    return Terrain::kHazard;
+  }
   if (!foot.ok) return Terrain::kUnknown;
   const double res = std::fabs(centre->mean_m - foot.a), sigma = std::sqrt(centre->var_m2);
-  if (foot.tan_slope - kh * foot.sigma_tan > tan_max_slope_ || res - kh * sigma > tau ||
-      centre->top_m - foot.a > tau || foot.a - centre->bottom_m > tau)
+  const bool steep = foot.tan_slope - kh * foot.sigma_tan > tan_max_slope_;
+  const bool off_plane = res - kh * sigma > tau;
+  // Top and bottom bounds, when some frame gave them, put back on the fused mean.
+  const bool bounded = centre->bounded_frames > 0.0f;
+  const bool top = bounded && centre->mean_m + centre->top_above_m - foot.a > tau;
+  const bool bottom = bounded && foot.a - (centre->mean_m - centre->bottom_below_m) > tau;
+  if (steep || off_plane || top || bottom) {
+    hazard_reasons_.slope += steep;
+    hazard_reasons_.residual += off_plane;
+    hazard_reasons_.top += top;
+    hazard_reasons_.bottom += bottom;
     return Terrain::kHazard;
-  if (foot.known != foot.total || res + k * sigma > tau) return Terrain::kUnknown;
+  }
+  // The footprint's own plane must be within the slope limit too (its tilt is too noisy to
+  // certify, but a kerb's edge tilts it well past the limit while the wider plane averages
+  // the step away).
+  if (foot.known != foot.total || res + k * sigma > tau || foot.tan_slope > tan_max_slope_)
+    return Terrain::kUnknown;
   // Flat needs the slope certified too: on the landing patch's scale (slope_radius_cells),
   // where the plane's tilt is far better determined than on the footprint's 3 × 3 cells.
   const WindowPlane wide =
@@ -201,14 +219,20 @@ Status GridMap::fuse_heights(const HeightSample* samples, std::int32_t n, GridDe
       if (!std::isnan(e.mean_m)) ++height_resets_;
       e.mean_m = m.mean_m;
       e.var_m2 = var_m;
-      e.top_m = m.top_m;
-      e.bottom_m = m.bottom_m;
+      e.top_above_m = 0.0f;
+      e.bottom_below_m = 0.0f;
+      e.bounded_frames = 0.0f;
     } else {
       const float gain = e.var_m2 / (e.var_m2 + var_m);
       e.mean_m += gain * d;
       e.var_m2 = std::max(e.var_m2 * (1.0f - gain), min_var);
-      e.top_m = std::max(e.top_m, m.top_m);
-      e.bottom_m = std::min(e.bottom_m, m.bottom_m);
+    }
+    // A sample bounds top and bottom only when it had two points or more (finite bounds).
+    if (std::isfinite(m.top_m) && std::isfinite(m.bottom_m)) {
+      e.bounded_frames += 1.0f;
+      const float w = 1.0f / e.bounded_frames;
+      e.top_above_m += w * ((m.top_m - m.mean_m) - e.top_above_m);
+      e.bottom_below_m += w * ((m.mean_m - m.bottom_m) - e.bottom_below_m);
     }
     height_[ci] =
         static_cast<std::int16_t>(std::clamp(std::round(100.0 * e.mean_m), -32767.0, 32767.0));

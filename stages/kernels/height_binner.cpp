@@ -4,6 +4,11 @@
 #include <cmath>
 
 namespace alight::kernels {
+namespace {
+// Cells with fewer points say little about the frame's noise.
+constexpr std::int32_t kMinPointsForScatter = 8;
+constexpr std::int32_t kMinCellsForScale = 16;
+}  // namespace
 
 Status HeightBinner::configure(const HeightBinnerConfig& c) {
   if (!(std::isfinite(c.cell_size_m) && c.cell_size_m > 0))
@@ -27,6 +32,7 @@ Status HeightBinner::configure(const HeightBinnerConfig& c) {
                         "height_binner: max_cells: must be in [1, 2^24], got %d", c.max_cells);
   config_ = c;
   acc_.reset(new Acc[c.max_cells]);
+  ratio_.reset(new float[c.max_cells]);
   std::uint32_t cap = 1;
   while (cap < 2u * static_cast<std::uint32_t>(c.max_cells)) cap <<= 1;
   table_.reset(new std::int32_t[cap]);
@@ -99,7 +105,8 @@ Status HeightBinner::run(const PointCloud& points, const float* sigma_z,
         }
         a = used_++;
         table_[slot] = a;
-        acc_[a] = Acc{cx, cy, 0, slot, 0.f, 0.f, 0.f, -INFINITY, -INFINITY, INFINITY, INFINITY};
+        acc_[a] = Acc{cx,  cy,  0,   slot,      0.f,       0.f,      0.f,
+                      0.f, 0.f, 0.f, -INFINITY, -INFINITY, INFINITY, INFINITY};
       }
     }
     last = a;
@@ -107,24 +114,46 @@ Status HeightBinner::run(const PointCloud& points, const float* sigma_z,
     const float z = static_cast<float>(w.z() - z0);
     const float var = std::max(sigma_h * sigma_h, 1e-8f);
     const float wt = 1.0f / var;
+    if (c.n == 0) c.z_ref = z;
     ++c.n;
     c.sum_w += wt;
     c.sum_wz += wt * z;
     c.sum_var += var;
-    const float hi = z - k * sigma_h, lo = z + k * sigma_h;
-    if (hi > c.top1) {
+    const float dz = z - c.z_ref;  // the scatter about the first point keeps float precision
+    c.sum_dz += dz;
+    c.sum_dz2 += dz * dz;
+    if (z > c.top1) {
       c.top2 = c.top1;
-      c.top1 = hi;
-    } else if (hi > c.top2) {
-      c.top2 = hi;
+      c.top1 = z;
+    } else if (z > c.top2) {
+      c.top2 = z;
     }
-    if (lo < c.bot1) {
+    if (z < c.bot1) {
       c.bot2 = c.bot1;
-      c.bot1 = lo;
-    } else if (lo < c.bot2) {
-      c.bot2 = lo;
+      c.bot1 = z;
+    } else if (z < c.bot2) {
+      c.bot2 = z;
     }
   }
+  // The matcher's real noise in this frame: the median, over cells with enough points, of the
+  // points' scatter about their cell mean against what the model predicts. Dim light, low
+  // texture or sensor noise make it exceed 1; every sigma of the frame is then scaled up, so
+  // a noisier frame is less certain, not falsely rough. Never below 1: the model is a floor.
+  std::int32_t nr = 0;
+  for (std::int32_t i = 0; i < used_; ++i) {
+    const Acc& c = acc_[i];
+    if (c.n < kMinPointsForScatter) continue;
+    const float mean_dz = c.sum_dz / c.n;
+    const float scatter = (c.sum_dz2 / c.n - mean_dz * mean_dz) * c.n / (c.n - 1);
+    ratio_[nr++] = scatter / (c.sum_var / c.n);
+  }
+  float noise_scale = 1.0f;  // of the variances
+  if (nr >= kMinCellsForScale) {
+    std::nth_element(ratio_.get(), ratio_.get() + nr / 2, ratio_.get() + nr);
+    noise_scale = std::max(1.0f, ratio_[nr / 2]);
+  }
+  stats->last_noise_scale = std::sqrt(noise_scale);
+  stats->max_noise_scale = std::max(stats->max_noise_scale, stats->last_noise_scale);
   // Emit in first-met order and clear the table for the next frame (only the used slots).
   const std::int32_t m = std::min(used_, capacity);
   const float zf = static_cast<float>(z0);
@@ -137,10 +166,12 @@ Status HeightBinner::run(const PointCloud& points, const float* sigma_z,
     const float mean = c.sum_wz / c.sum_w;
     s.mean_m = mean + zf;
     const float independent = std::max(1.0f, static_cast<float>(c.n) / per_measurement);
-    s.var_m2 = (c.sum_var / c.n) / independent;
+    const float point_var = noise_scale * c.sum_var / c.n;
+    s.var_m2 = point_var / independent;
     // One point bounds nothing (it could be the one wild match): ±infinity, no evidence.
-    s.top_m = c.n >= 2 ? c.top2 + zf : -INFINITY;
-    s.bottom_m = c.n >= 2 ? c.bot2 + zf : INFINITY;
+    const float margin = k * std::sqrt(point_var);
+    s.top_m = c.n >= 2 ? c.top2 - margin + zf : -INFINITY;
+    s.bottom_m = c.n >= 2 ? c.bot2 + margin + zf : INFINITY;
   }
   stats->cells_overflowed += static_cast<std::uint64_t>(used_ - m);
   // Clear only the used slots of the table, ready for the next frame.

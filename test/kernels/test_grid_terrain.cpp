@@ -32,7 +32,10 @@ class TerrainTest : public ::testing::Test {
         h.y = y;
         h.mean_m = static_cast<float>(height(x, y));
         h.var_m2 = static_cast<float>(sigma * sigma);
-        h.top_m = top ? static_cast<float>(top(x, y)) : -INFINITY;
+        if (top) {
+          h.top_m = static_cast<float>(top(x, y));
+          h.bottom_m = h.mean_m;
+        }
         s.push_back(h);
       }
     ASSERT_TRUE(grid.update(nullptr, 0, nullptr, 0, &delta));  // clears the delta
@@ -147,6 +150,18 @@ TEST_F(TerrainTest, AStepIsAHazardOnItsRimAndAHoleAtItsBottom) {
   EXPECT_EQ(grid.terrain(12, 2), Terrain::kFlat);
 }
 
+TEST_F(TerrainTest, TopBoundsAreAveragedNotMaximisedOverFrames) {
+  // Noise in the per-frame top bound (up to 4 cm above the mean, now and then) never adds up
+  // to a hazard, however many frames; a pole's top, there in every frame, does.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> top_noise(-0.02, 0.04);
+  for (int k = 0; k < 200; ++k)
+    frame(0, 9, 0, 9, level(0.0), 0.01,
+          [&](int x, int y) { return x == 5 && y == 5 ? 0.5 : top_noise(rng); });
+  EXPECT_EQ(grid.terrain(2, 2), Terrain::kFlat);
+  EXPECT_EQ(grid.terrain(5, 5), Terrain::kHazard);
+}
+
 TEST_F(TerrainTest, ChangedVerdictsAreInTheDelta) {
   frame(0, 9, 0, 9, level(0.0), 0.01);
   EXPECT_GT(delta.changed_cells, 0);
@@ -227,6 +242,33 @@ TEST_F(BinnerTest, HeightSigmaIsTheVerticalPartOfTheDepthErrorAndGatesEvidence) 
   ASSERT_TRUE(binner.run(cloud, sig.data(), T_W_S, out.data(), 64, &n, &stats));
   EXPECT_EQ(n, 1);
   EXPECT_EQ(stats.too_uncertain, 1u);
+}
+
+TEST_F(BinnerTest, AFrameNoisierThanItsModelScalesItsSigmasUp) {
+  // 40 cells of 30 points each, looking down from 2 m: the points scatter with 3 cm while
+  // their model claims 1 cm. The frame's sigmas are scaled by the median ratio (about 3).
+  Eigen::Isometry3d T_W_S = Eigen::Isometry3d::Identity();
+  T_W_S.linear() = Eigen::Vector3d(1, -1, -1).asDiagonal();
+  T_W_S.translation() = Eigen::Vector3d(0, 0, 2);
+  std::mt19937 rng(9);
+  std::normal_distribution<float> noise(0.0f, 0.03f);
+  for (int cell = 0; cell < 40; ++cell)
+    for (int i = 0; i < 30; ++i) add(0.1f * cell + 0.05f, -0.05f, 2.0f + noise(rng), 0.01f);
+  std::int32_t n = 0;
+  ASSERT_TRUE(binner.run(cloud, sig.data(), T_W_S, out.data(), 64, &n, &stats));
+  ASSERT_EQ(n, 40);
+  EXPECT_NEAR(stats.last_noise_scale, 3.0, 0.4);
+  // 30 points are 2.45 measurements: var = (3 cm)² / 2.45.
+  EXPECT_NEAR(std::sqrt(out[0].var_m2), 0.03 / std::sqrt(30 / 12.25), 0.005);
+  // A frame that matches its model is left alone (the scale never goes below 1).
+  cloud = PointCloud{};
+  sig.clear();
+  std::normal_distribution<float> quiet(0.0f, 0.005f);
+  for (int cell = 0; cell < 40; ++cell)
+    for (int i = 0; i < 30; ++i) add(0.1f * cell + 0.05f, -0.05f, 2.0f + quiet(rng), 0.01f);
+  ASSERT_TRUE(binner.run(cloud, sig.data(), T_W_S, out.data(), 64, &n, &stats));
+  EXPECT_EQ(stats.last_noise_scale, 1.0f);
+  EXPECT_NEAR(out[0].var_m2, 0.01f * 0.01f / (30 / 12.25f), 1e-7);
 }
 
 TEST_F(BinnerTest, CellsBeyondTheCapacityAreCountedAndTheTableIsReusable) {

@@ -27,17 +27,19 @@
 //            site must never silently vanish under the vehicle.
 //   Memory   max_tiles · 16 KiB (cells, reserved, touched only as tiles are used) + hash
 //            table 2^⌈log2(2·max_tiles)⌉ · 4 B + max_points_per_frame · 16 B scratch.
-//   Terrain  (when Config::terrain.enabled) each cell also holds a fused elevation — mean,
-//            variance, a lower bound on its top and an upper bound on its bottom — updated
-//            frame by frame from per-cell height samples (fuse_heights(), a Kalman update
-//            gated at gate_sigmas as in ANYbotics' elevation_mapping), and a terrain verdict:
+//   Terrain  (when Config::terrain.enabled) each cell also holds a fused elevation — mean and
+//            variance (a Kalman update gated at gate_sigmas, as in ANYbotics'
+//            elevation_mapping), and how far the cell's top bound rises above, and its bottom
+//            bound falls below, the frame's mean, averaged over frames — updated from per-cell
+//            height samples (fuse_heights()), and a terrain verdict:
 //            kFlat, kHazard or kUnknown, decided on the footprint window of
 //            (2·footprint_radius_cells + 1)² cells around it (see TerrainConfig and
 //            docs/landing-map.md). The semantic log-odds and the terrain verdict combine as
 //              safe    ⟺ p(safe) ≥ p_safe_threshold  AND  terrain == kFlat
 //              unsafe  ⟸ terrain == kHazard (whatever the network said), or p(safe) < 0.5
 //            so geometry vetoes what it can see, and a cell too uncertain to decide the
-//            roughness test is never safe. 22 more bytes per cell.
+//            roughness test is never safe. Memory: 1 byte per cell (the verdict) always, 24
+//            more with terrain (elevation 20, a judging stamp 4), reserved untouched.
 //   Threads  not thread-safe; one writer. Readers must not run concurrently with update().
 //   Hot path update() and fuse_heights() do not allocate, lock or throw.
 #pragma once
@@ -140,9 +142,9 @@ struct TerrainConfig {
   int slope_radius_cells = 2;
   double max_slope_deg = 15.0;
   double max_roughness_m = 0.05;
-  // Margin of a "flat" decision, in standard deviations: 1, chosen on the tuning worlds
-  // hazard:1-10 among 2, 1.5 and 1 (docs/landing-map.md); the hazard margin stays 3.
-  double confidence_sigmas = 1.0;
+  // Margin of a "flat" decision, in standard deviations (docs/landing-map.md, "Choosing the
+  // margins": 1σ let roughness of 6-12 cm into chosen patches on tuning worlds).
+  double confidence_sigmas = 2.0;
   // Margin of a "hazard" decision: wider, because a window makes a dozen tests at once and
   // noise alone must not paint hazards (they would only be unknown otherwise).
   double hazard_sigmas = 3.0;
@@ -225,7 +227,13 @@ class GridMap {
   // Trivially constructible on purpose: the pool is reserved untouched (pages are committed
   // as tiles are used), like the other layers.
   struct Elevation {
-    float mean_m, var_m2, top_m, bottom_m;
+    float mean_m, var_m2;
+    // The cell's top and bottom bounds relative to its mean, each averaged over the frames
+    // that bounded them (bounded_frames): measured against the same frame's mean, they do
+    // not move with the pose, and an average, unlike a running maximum, does not creep up
+    // with the number of frames when the matcher is noisier than its model.
+    float top_above_m, bottom_below_m;
+    float bounded_frames;
   };
   bool elevation(std::int32_t x, std::int32_t y, Elevation* out) const;
   // p(safe) of a known cell; NaN for an unknown one.
@@ -270,6 +278,11 @@ class GridMap {
   std::uint64_t points_dropped() const { return points_dropped_; }
   std::uint64_t points_refused() const { return points_refused_; }
   std::uint64_t height_resets() const { return height_resets_; }  // gated-out measurements
+  // How often each terrain test has called a cell a hazard (a cell can fail several at once).
+  struct HazardReasons {
+    std::uint64_t slope = 0, residual = 0, top = 0, bottom = 0, hole = 0;
+  };
+  const HazardReasons& hazard_reasons() const { return hazard_reasons_; }
 
  private:
   struct Tile {
@@ -311,6 +324,7 @@ class GridMap {
   std::uint64_t points_dropped_ = 0;
   std::uint64_t points_refused_ = 0;
   std::uint64_t height_resets_ = 0;
+  mutable HazardReasons hazard_reasons_;  // diagnostics, counted by the const judge
 };
 
 }  // namespace alight::kernels

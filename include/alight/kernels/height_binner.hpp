@@ -12,12 +12,17 @@
 //                      of neighbouring pixels are correlated over the matcher's block, so a
 //                      cell holds one independent measurement per block (block_size² /
 //                      pixel_stride² points), not one per point;
-//              top     the second highest (z − k·σ_h), k = confidence_sigmas: a lower bound
+//              top     the second highest z − k·σ_h, k = confidence_sigmas: a lower bound
 //                      on the cell's highest surface that one wild point cannot raise;
-//              bottom  the second lowest (z + k·σ_h), likewise an upper bound on the lowest.
+//              bottom  the second lowest z + k·σ_h, likewise an upper bound on the lowest.
+//            Self-calibration: when the points scatter about their cell means more than the
+//            model predicts (the median ratio over the frame's cells with ≥ 8 points, e.g. in
+//            dim light or on low texture), every σ of the frame is scaled up by that ratio
+//            (never down): a noisier frame is less certain, not falsely rough.
 //            With one point, top is −∞ and bottom +∞ (no bound).
 //   Outputs  HeightSample per observed cell, in the order cells were first met (deterministic).
-//   Memory   max_cells · 40 B of accumulators + a hash table of 2·max_cells int32, reserved by
+//   Memory   max_cells · 56 B of accumulators and ratios + a hash table of 2·max_cells int32,
+//   reserved by
 //            configure(). A frame that meets more than max_cells cells drops the points of the
 //            extra cells (counted in cells_overflowed()).
 //   Threads  not thread-safe (one scratch). run() does not allocate, lock or throw.
@@ -46,6 +51,8 @@ struct HeightBinnerStats {
   std::uint64_t too_uncertain = 0;  // σ_h > max_sigma_m
   std::uint64_t non_finite = 0;
   std::uint64_t cells_overflowed = 0;
+  float last_noise_scale = 1.0f;  // the last frame's sigma scale (observed / modelled noise)
+  float max_noise_scale = 1.0f;
 };
 
 class HeightBinner {
@@ -64,10 +71,12 @@ class HeightBinner {
     std::int32_t x, y, n;
     std::uint32_t slot;  // its hash-table entry, cleared after the frame
     float sum_w, sum_wz, sum_var;
-    float top1, top2, bot1, bot2;
+    float z_ref, sum_dz, sum_dz2;  // scatter about the first point
+    float top1, top2, bot1, bot2;  // the two highest and two lowest heights
   };
   HeightBinnerConfig config_;
   std::unique_ptr<Acc[]> acc_;
+  std::unique_ptr<float[]> ratio_;         // per-cell observed / modelled scatter, for the median
   std::unique_ptr<std::int32_t[]> table_;  // -1 = empty, else index into acc_
   std::uint32_t mask_ = 0;
   std::int32_t used_ = 0;

@@ -3,6 +3,7 @@
 // frame with slope and roughness limits. Thin adapters over stages/kernels.
 #pragma once
 
+#include "alight/engine/reporter.hpp"
 #include "alight/engine/stage.hpp"
 #include "alight/kernels/height_binner.hpp"
 #include "alight/kernels/moving_least_squares.hpp"
@@ -109,9 +110,12 @@ class MlsStage final : public CloudFilterStage<kernels::MovingLeastSquares> {
 //            points_per_measurement (12.25 = 7² / 2²: the matcher's 7 px block over the cloud's
 //            2 px stride), confidence_sigmas (3)
 //   memory:  kMaxHeightCells samples per pooled message + the binner's 2.6 MiB of scratch
+//   report:  points binned, too uncertain, cells overflowed, and the frames' noise scale
+//            (observed / modelled point scatter; > 1 means the matcher is noisier than
+//            cloud.disparity_sigma_px says, and the map less certain)
 //   publishes on the board: "heights_cell_size_m"
 //   example: {name: veto, stage: veto, params: {cell_size_m: 0.1}}
-class VetoStage final : public engine::Stage {
+class VetoStage final : public engine::Stage, public engine::Reporter {
  public:
   struct Config {
     double cell_size_m = 0.1;
@@ -126,6 +130,8 @@ class VetoStage final : public engine::Stage {
   engine::Input<Cloud> raw{this, "raw"};
   engine::Output<Heights> heights{this, "heights"};
   const kernels::HeightBinnerStats& stats() const { return stats_; }
+  std::string report_text() const override;
+  std::string report_json() const override;
 
  private:
   Config config_;

@@ -28,7 +28,7 @@ namespace alight::stages {
 //            p_safe_threshold (0.95), height_blend (0.25, used only with terrain off),
 //            terrain (true), footprint_radius_cells (1), slope_radius_cells (2: a flat
 //            verdict certifies the slope over the 0.5 m patch), max_slope_deg (15),
-//            max_roughness_m (0.05), confidence_sigmas (1, of a flat verdict),
+//            max_roughness_m (0.05), confidence_sigmas (2, of a flat verdict),
 //            hazard_sigmas (3, of a hazard verdict), gate_sigmas (3),
 //            min_sigma_m (0.005)
 //   full:    beyond max_tiles new cells are refused and counted (see grid_map.hpp)
@@ -50,7 +50,7 @@ class GridStage final : public engine::Stage {
     int slope_radius_cells = 2;
     double max_slope_deg = 15.0;
     double max_roughness_m = 0.05;
-    double confidence_sigmas = 1.0;
+    double confidence_sigmas = 2.0;
     double hazard_sigmas = 3.0;
     double gate_sigmas = 3.0;
     double min_sigma_m = 0.005;
