@@ -62,7 +62,7 @@ bool GridMap::elevation(std::int32_t x, std::int32_t y, Elevation* out) const {
 //           rises, or its bottom (an upper bound) falls, more than τ from the plane;
 //   flat    if every cell of W has a height, the cell's height passes with k σ to spare, the
 //           footprint plane's slope is within the limit, and the slope of the wider plane
-//           (slope_radius_cells) passes with k σ to spare;
+//           (slope_radius_cells) and the cell's height against it pass with k σ to spare;
 //   unknown otherwise.
 // kh (hazard_sigmas) is wider than k (confidence_sigmas): a window makes a dozen tests at
 // once, and noise alone must not paint hazards.
@@ -170,7 +170,10 @@ Terrain GridMap::judge_terrain(std::int32_t x, std::int32_t y, const WindowTiles
       tc.slope_radius_cells > r
           ? fit_window(elevation_at, x, y, tc.slope_radius_cells, cell, *centre, tau, kh)
           : foot;
-  const bool flat = wide.ok && wide.tan_slope + k * wide.sigma_tan <= tan_max_slope_;
+  // and the cell's surface within τ of that wider plane as well: the paper's plane spans the
+  // whole 0.5 m patch, and bumps that each footprint forgives can add up across it.
+  const bool flat = wide.ok && wide.tan_slope + k * wide.sigma_tan <= tan_max_slope_ &&
+                    std::fabs(centre->mean_m - wide.a) + k * sigma <= tau;
   return flat ? Terrain::kFlat : Terrain::kUnknown;
 }
 

@@ -29,7 +29,7 @@ constexpr int kFrames = 24;
 // prints. It pins down every message of the replay (frames, labels, disparity, clouds, raw
 // heights, evidence, the map cells each update changed, sites) on x86-64. It is a change
 // detector only; the map's correctness is checked against the simulator's truth below.
-constexpr std::uint64_t kGoldenDigest = 0xf2098c8c5aacc1e9ull;
+constexpr std::uint64_t kGoldenDigest = 0x38253ee205ab115full;
 
 std::string record_dataset() {
   const std::string dir = ::testing::TempDir() + "/alight_landing_dataset";

@@ -162,6 +162,16 @@ TEST_F(TerrainTest, TopBoundsAreAveragedNotMaximisedOverFrames) {
   EXPECT_EQ(grid.terrain(5, 5), Terrain::kHazard);
 }
 
+TEST_F(TerrainTest, BumpsThatEachFootprintForgivesAreJudgedOnThePatch) {
+  // A 7 cm hollow ring two cells from (5, 5): its 3 × 3 footprint is level, but the 0.5 m
+  // patch plane through the ring sits 4.5 cm below the cell; with 2σ of margin, undecided.
+  frame(
+      0, 10, 0, 10,
+      [](int x, int y) { return std::max(std::abs(x - 5), std::abs(y - 5)) == 2 ? -0.07 : 0.0; },
+      0.005);
+  EXPECT_EQ(grid.terrain(5, 5), Terrain::kUnknown);
+}
+
 TEST_F(TerrainTest, ChangedVerdictsAreInTheDelta) {
   frame(0, 9, 0, 9, level(0.0), 0.01);
   EXPECT_GT(delta.changed_cells, 0);
