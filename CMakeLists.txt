@@ -6,8 +6,6 @@ option(ALIGHT_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(ALIGHT_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(ALIGHT_WITH_TBB "Parallel kernel paths with oneTBB" ON)
 option(ALIGHT_WITH_PCL_REFERENCE "Build PCL 1.13 equivalence tests and benchmarks (reference only)" OFF)
-option(ALIGHT_WITH_LIBCAMERA "Build the libcamera driver" OFF)
-option(ALIGHT_WITH_V4L2 "Build the V4L2 driver" ON)
 # The engine and the point-cloud/map kernels with their tests, without OpenCV, the vision
 # stages, the drivers and the tools: what `tools/dev cross` builds for aarch64 (Jetson).
 option(ALIGHT_CORE_ONLY "Build only the engine and the kernels (and their tests)" OFF)

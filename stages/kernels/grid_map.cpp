@@ -220,15 +220,23 @@ Terrain GridMap::terrain(std::int32_t x, std::int32_t y) const {
   return tile_terrain(s)[local_of(y) * kTileSide + local_of(x)];
 }
 
+// The tile slot a direct write to cell (x, y) goes to, added if needed; a full pool refuses
+// (and counts) the write.
+Status GridMap::tile_for_write(std::int32_t x, std::int32_t y, const char* what,
+                               std::int32_t* slot) {
+  if (!table_)
+    return Status::make(StatusCode::kFailedPrecondition, "grid: %s before configure", what);
+  *slot = find_or_add_tile(tile_of(x), tile_of(y));
+  if (*slot >= 0) return Status::ok();
+  ++points_refused_;
+  return Status::make(StatusCode::kResourceExhausted,
+                      "grid: tile pool full (max_tiles = %d) at cell (%d, %d)", config_.max_tiles,
+                      x, y);
+}
+
 Status GridMap::set_terrain(std::int32_t x, std::int32_t y, Terrain t, GridDelta* delta) {
-  if (!table_) return Status(StatusCode::kFailedPrecondition, "grid: set_terrain before configure");
-  const std::int32_t s = find_or_add_tile(tile_of(x), tile_of(y));
-  if (s < 0) {
-    ++points_refused_;
-    return Status::make(StatusCode::kResourceExhausted,
-                        "grid: tile pool full (max_tiles = %d) at cell (%d, %d)", config_.max_tiles,
-                        x, y);
-  }
+  std::int32_t s = -1;
+  ALIGHT_RETURN_IF_ERROR(tile_for_write(x, y, "set_terrain", &s));
   Terrain& cell = terrain_[std::int64_t{s} * kTileCells + local_of(y) * kTileSide + local_of(x)];
   if (cell != t) {
     cell = t;
@@ -251,14 +259,8 @@ double GridMap::height_m(std::int32_t x, std::int32_t y) const {
 
 Status GridMap::set_cell(std::int32_t x, std::int32_t y, std::int16_t q, std::int16_t height_cm,
                          GridDelta* delta) {
-  if (!table_) return Status(StatusCode::kFailedPrecondition, "grid: set_cell before configure");
-  const std::int32_t s = find_or_add_tile(tile_of(x), tile_of(y));
-  if (s < 0) {
-    ++points_refused_;
-    return Status::make(StatusCode::kResourceExhausted,
-                        "grid: tile pool full (max_tiles = %d) at cell (%d, %d)", config_.max_tiles,
-                        x, y);
-  }
+  std::int32_t s = -1;
+  ALIGHT_RETURN_IF_ERROR(tile_for_write(x, y, "set_cell", &s));
   const int i = local_of(y) * kTileSide + local_of(x);
   std::int16_t* lo = logodds_.get() + std::int64_t{s} * kTileCells;
   height_[std::int64_t{s} * kTileCells + i] = height_cm;

@@ -296,6 +296,7 @@ class GridMap {
   };
 
   std::int32_t find_or_add_tile(std::int32_t tx, std::int32_t ty);
+  Status tile_for_write(std::int32_t x, std::int32_t y, const char* what, std::int32_t* slot);
   struct WindowTiles;  // grid_terrain.cpp
   Terrain judge_terrain(std::int32_t x, std::int32_t y, const WindowTiles& tiles) const;
   const Elevation* elevation_ptr(std::int32_t x, std::int32_t y) const;
