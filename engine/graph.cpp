@@ -52,7 +52,7 @@ NodeSpec& GraphSpec::add_node(std::string name, std::string type, YAML::Node par
 }
 
 EdgeSpec& GraphSpec::connect(const std::string& from, const std::string& to, std::size_t capacity,
-                             Overflow overflow) {
+                             Overflow overflow, int delay) {
   EdgeSpec e;
   auto split = [](const std::string& s, std::string& node, std::string& port) {
     const auto dot = s.find('.');
@@ -63,6 +63,7 @@ EdgeSpec& GraphSpec::connect(const std::string& from, const std::string& to, std
   split(to, e.to_node, e.to_port);
   e.capacity = capacity;
   e.overflow = overflow;
+  e.delay = delay;
   edges.push_back(e);
   return edges.back();
 }
@@ -205,7 +206,7 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
     for (const auto& e : edges) {
       if (!e.IsMap()) return err(loc_of(file, e), "edges: each edge must be a map");
       ALIGHT_RETURN_IF_ERROR(
-          check_keys(file, e, "an edge", {"from", "to", "capacity", "overflow"}));
+          check_keys(file, e, "an edge", {"from", "to", "capacity", "overflow", "delay"}));
       EdgeSpec es;
       es.loc = loc_of(file, e);
       ALIGHT_RETURN_IF_ERROR(split_endpoint(file, e["from"], &es.from_node, &es.from_port));
@@ -215,6 +216,9 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
       if (cap < 1 || cap > 65536)
         return err(loc_of(file, e["capacity"]), "edge: capacity must be in [1, 65536]");
       es.capacity = static_cast<std::size_t>(cap);
+      ALIGHT_RETURN_IF_ERROR(read_scalar(file, e, "delay", &es.delay, "edge"));
+      if (es.delay < 0 || es.delay > 1000)
+        return err(loc_of(file, e["delay"]), "edge: delay must be in [0, 1000] frames");
       if (const auto o = e["overflow"]) {
         const std::string v = o.as<std::string>();
         if (v == "drop_oldest")
@@ -299,11 +303,10 @@ Status Graph::build(GraphSpec spec, const StageRegistry& registry, std::unique_p
     node->deadline_ns = static_cast<TimeNs>(ns.deadline_ms * 1e6);
     node->on_miss = ns.on_miss;
     node->rate_hz = ns.rate_hz;
-    bool any_required = node->stage->inputs().empty();
-    for (auto* in : node->stage->inputs()) any_required = any_required || in->required();
-    if (!any_required)
-      return err(ns.loc, "node '%s': a stage needs at least one required input", ns.name);
-    if (ns.rate_hz > 0 && !node->stage->is_source())
+    // No required input: a source (its inputs, if any, must be feedback; checked below).
+    node->source = true;
+    for (auto* in : node->stage->inputs()) node->source = node->source && !in->required();
+    if (ns.rate_hz > 0 && !node->source)
       return err(ns.loc, "node '%s': rate_hz applies to sources only", ns.name);
     index[ns.name] = static_cast<int>(g->nodes_.size());
     g->nodes_.push_back(std::move(node));
@@ -338,16 +341,31 @@ Status Graph::build(GraphSpec spec, const StageRegistry& registry, std::unique_p
     if (in_port->connected())
       return err(es.loc, "edge: input %s is already connected (one producer per input)",
                  es.to_node + "." + es.to_port);
+    const std::string label =
+        es.from_node + "." + es.from_port + "->" + es.to_node + "." + es.to_port;
+    if (es.delay > 0 && in_port->required())
+      return err(es.loc,
+                 "edge %s: a delayed edge must feed an optional input (its first frames get "
+                 "no message)",
+                 label);
+    if (es.delay == 0 && to.source && !to.stage->inputs().empty())
+      return err(es.loc,
+                 "edge %s: node '%s' has no required input, so it is a source, and a source "
+                 "takes input only over a delayed edge (delay: 1)",
+                 label, es.to_node);
+    if (es.delay > 0 && es.capacity < static_cast<std::size_t>(es.delay) + 1)
+      return err(es.loc, "edge %s: a delayed edge needs capacity >= delay + 1", label);
     auto edge = std::make_unique<Edge>();
-    edge->label = es.from_node + "." + es.from_port + "->" + es.to_node + "." + es.to_port;
+    edge->label = label;
     edge->policy = es.overflow;
+    edge->delay = es.delay;
     edge->ring = std::make_unique<EdgeRing>(es.capacity);
     edge->capacity = edge->ring->capacity();
     edge->producer_finished = &from.finished;
     edge->producer_progress = &from.progress_seq;
     in_port->bind(edge.get());
     out_port->add_edge(edge.get());
-    to.producers.push_back(from_it->second);
+    if (es.delay == 0) to.producers.push_back(from_it->second);
     g->edges_.push_back(std::move(edge));
   }
 
@@ -383,7 +401,20 @@ Status Graph::build(GraphSpec spec, const StageRegistry& registry, std::unique_p
     std::string cycle;
     for (int i = 0; i < count; ++i)
       if (indegree[i] > 0) cycle += (cycle.empty() ? "" : ", ") + g->nodes_[i]->name;
-    return err(SourceLoc{file, 0}, "the graph has a cycle through: %s", cycle);
+    // Name an edge between two of the remaining nodes: it (or another on the loop) needs a
+    // delay.
+    SourceLoc at{file, 0};
+    std::string edge;
+    for (const auto& es : spec.edges)
+      if (es.delay == 0 && indegree[index[es.from_node]] > 0 && indegree[index[es.to_node]] > 0) {
+        at = es.loc;
+        edge = es.from_node + "." + es.from_port + " -> " + es.to_node + "." + es.to_port;
+        break;
+      }
+    return err(at,
+               "the graph has a cycle through: %s (edge %s is on it; a feedback edge needs "
+               "'delay: 1' and an optional input)",
+               cycle, edge);
   }
 
   // Thread groups, in topological order so that a single-threaded layout runs producers first.

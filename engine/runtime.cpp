@@ -227,10 +227,13 @@ void Runtime::thread_main(int gi) {
 }
 
 bool Runtime::step(Node& n, ThreadState& ts, TimeNs* next_wake) {
-  if (n.stage->is_source()) return step_source(n, ts, next_wake);
+  if (n.source) return step_source(n, ts, next_wake);
   bool finished = false;
   if (!gather_inputs(n, &finished)) {
-    if (finished) finish(n);
+    if (finished)
+      finish(n);
+    else if (options_.deterministic)
+      advance_passed(n);
     return finished;
   }
   for (auto* out : n.stage->outputs())
@@ -277,6 +280,9 @@ bool Runtime::step_source(Node& n, ThreadState& ts, TimeNs* next_wake) {
     n.stats.missed_ticks += static_cast<std::uint64_t>(missed);
     n.next_tick_ns += (missed + 1) * period;
   }
+  // Feedback inputs (every input a source has): replay waits for the frame they carry.
+  for (auto* in : n.stage->inputs())
+    if (in->connected() && !take_delayed(*in, n.emitted)) return false;
   MsgHeader header;
   header.seq = static_cast<std::uint64_t>(n.emitted);
   header.stamp_ns = clock_->now_ns();
@@ -318,6 +324,10 @@ bool Runtime::gather_inputs(Node& n, bool* finished) {
     for (auto* in : inputs) {
       if (in->required() || !in->connected()) continue;
       Edge* e = in->edge();
+      if (e->delay > 0) {
+        if (!take_delayed(*in, static_cast<std::int64_t>(newest))) return false;
+        continue;
+      }
       if (options_.deterministic) {
         // Wait until the producer has handled this frame, then take its message for exactly
         // this frame if it made one: the outcome never depends on thread timing.
@@ -341,17 +351,70 @@ bool Runtime::gather_inputs(Node& n, bool* finished) {
   return false;
 }
 
+bool Runtime::take_delayed(InputBase& in, std::int64_t frame) {
+  Edge* e = in.edge();
+  if (!options_.deterministic) {
+    // Live: the newest message there is, as a vehicle flies its latest setpoint.
+    while (in.fill_staged()) {
+      if (e->ring->size_approx() == 0) break;
+      in.drop_staged();
+      e->dropped_unmatched.fetch_add(1, std::memory_order_relaxed);
+    }
+    return true;
+  }
+  const std::int64_t target = frame - e->delay;
+  if (target < 0) return true;  // the first `delay` frames: no message
+  if (!e->producer_finished->load(std::memory_order_acquire) &&
+      e->producer_progress->load(std::memory_order_acquire) < target)
+    return false;
+  // The newest message of a frame <= target; later ones wait for their frame.
+  while (in.fill_staged() && static_cast<std::int64_t>(in.staged_header().seq) <= target) {
+    const std::int64_t next = in.next_seq();
+    if (next < 0 || next > target) break;
+    in.drop_staged();  // superseded before anyone could see it
+    e->dropped_unmatched.fetch_add(1, std::memory_order_relaxed);
+  }
+  return true;
+}
+
+void Runtime::advance_passed(Node& n) {
+  // A required input can still deliver frames from `low` on: its staged message's, or the
+  // one after what its producer has passed (read before the ring, so that a message the
+  // producer sent for a frame it passed is already there). A frame below the largest `low`
+  // can never be handled here.
+  std::int64_t passed = -1;
+  for (auto* in : n.stage->inputs()) {
+    if (!in->required()) continue;
+    std::int64_t low;
+    if (in->has_staged()) {
+      low = static_cast<std::int64_t>(in->staged_header().seq);
+    } else {
+      Edge* e = in->edge();
+      low = e->producer_progress->load(std::memory_order_acquire) + 1;
+      if (in->fill_staged()) low = static_cast<std::int64_t>(in->staged_header().seq);
+    }
+    passed = std::max(passed, low - 1);
+  }
+  if (passed <= n.progress_seq.load(std::memory_order_relaxed)) return;
+  n.progress_seq.store(passed, std::memory_order_release);
+  for (auto* out : n.stage->outputs())
+    for (Edge* e : out->edges()) e->consumer_wake->notify();
+}
+
 void Runtime::call(Node& n, ThreadState& ts, const MsgHeader& header) {
   Context& ctx = ts.ctx;
   ctx.header_ = header;
   ctx.degraded_ = n.degraded;
   ctx.node_name_ = &n.name;
-  const bool source = n.stage->is_source();
+  const bool source = n.source;
   const bool sink = n.is_sink();
   for (auto* in : n.stage->inputs()) {
-    // Optional inputs whose message is for a later frame keep it for that frame.
-    if (in->has_staged() && (in->required() || options_.deterministic == false ||
-                             in->staged_header().seq == header.seq))
+    if (!in->has_staged()) continue;
+    // Replay: optional inputs whose message is for a later frame keep it for that frame.
+    const auto seq = static_cast<std::int64_t>(in->staged_header().seq);
+    const std::int64_t frame = static_cast<std::int64_t>(header.seq) - in->edge()->delay;
+    if (in->required() || !options_.deterministic || seq == frame ||
+        (in->edge()->delay > 0 && seq <= frame))
       in->begin_call();
   }
   if (trace_) {
@@ -504,6 +567,7 @@ void Runtime::build_summary(TimeNs wall_ns) {
     EdgeSummary es;
     es.label = e->label;
     es.policy = options_.deterministic ? "block" : to_string(e->policy);
+    if (e->delay > 0) es.policy += ", delay " + std::to_string(e->delay);
     es.capacity = e->capacity;
     es.pushed = e->pushed.load();
     es.dropped_overflow = e->dropped_overflow.load();

@@ -74,6 +74,17 @@ class EdgeRing {
     }
   }
 
+  // Consumer only: the oldest element without taking it, or nullptr. Safe only while the
+  // producer does not evict (no drop_oldest edge, as in deterministic replay).
+  const void* peek() {
+    const std::uint64_t h = head_.load(std::memory_order_acquire);
+    if (h >= consumer_cached_tail_) {
+      consumer_cached_tail_ = tail_.load(std::memory_order_acquire);
+      if (h >= consumer_cached_tail_) return nullptr;
+    }
+    return slots_[h & mask_].load(std::memory_order_relaxed);
+  }
+
   std::size_t size_approx() const {
     const std::uint64_t t = tail_.load(std::memory_order_acquire);
     const std::uint64_t h = head_.load(std::memory_order_acquire);

@@ -26,6 +26,18 @@
 //       to: sink.in
 //       capacity: 4                    # rounded up to a power of two
 //       overflow: drop_oldest          # drop_oldest | drop_newest | block
+//       delay: 1                       # feedback: the consumer's frame N sees the producer's
+//                                      # newest message of a frame <= N - delay (none before
+//                                      # frame `delay`: its first frames get no message)
+//
+// Feedback. A cycle (controller -> vehicle -> camera -> ... -> controller) is legal only
+// through a delayed edge, which must feed an optional input: the topological order, start()
+// order and the single-thread layout ignore delayed edges, and a cycle without one is an
+// error naming one of its edges. A node with no required input is a source; every input it
+// has must come over a delayed edge (a simulator driven by the mission's commands).
+// Deterministic replay waits for the producer to have passed frame N - delay, so the loop
+// closes the same way in every run and thread layout; live runs take the newest message
+// there is, as a vehicle takes its latest setpoint.
 #pragma once
 
 #include <yaml-cpp/yaml.h>
@@ -68,6 +80,7 @@ struct EdgeSpec {
   std::string from_node, from_port, to_node, to_port;
   std::size_t capacity = 4;
   Overflow overflow = Overflow::kDropOldest;
+  int delay = 0;  // frames; > 0: a feedback edge (see the schema above)
   SourceLoc loc;
 };
 
@@ -82,7 +95,7 @@ struct GraphSpec {
   NodeSpec& add_node(std::string name, std::unique_ptr<Stage> stage);
   NodeSpec& add_node(std::string name, std::string type, YAML::Node params = YAML::Node());
   EdgeSpec& connect(const std::string& from, const std::string& to, std::size_t capacity = 4,
-                    Overflow overflow = Overflow::kDropOldest);
+                    Overflow overflow = Overflow::kDropOldest, int delay = 0);
 };
 
 Status parse_graph(const std::string& yaml_text, const std::string& file_label, GraphSpec* out);
@@ -118,14 +131,17 @@ struct Node {
   OnMiss on_miss = OnMiss::kContinue;
   double rate_hz = 0.0;
   int thread_index = -1;
-  std::vector<int> producers;  // nodes feeding this one (through any input)
+  bool source = false;         // no required input: the engine ticks it (see step_source)
+  std::vector<int> producers;  // nodes feeding this one through edges without delay
   bool is_sink() const { return stage->outputs().empty(); }
 
   // Runtime state.
   NodeStats stats;
   std::atomic<bool> finished{false};
-  std::atomic<std::int64_t> progress_seq{-1};  // seq of the last frame this node handled
-  std::atomic<TimeNs> busy_since_ns{0};        // for the watchdog; 0 when idle
+  // The last frame this node handled, or (deterministic replay) the last one it can no
+  // longer see because its producers passed it without sending anything.
+  std::atomic<std::int64_t> progress_seq{-1};
+  std::atomic<TimeNs> busy_since_ns{0};  // for the watchdog; 0 when idle
   std::atomic<std::uint64_t> call_id{0};
   std::uint64_t watchdog_reported_call = 0;
   // Scheduler state, touched only by the node's thread.

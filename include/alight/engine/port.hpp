@@ -33,6 +33,7 @@ struct Edge {
   std::string label;  // "from.port->to.port", also the trace counter name
   Overflow policy = Overflow::kDropOldest;
   std::size_t capacity = 4;
+  int delay = 0;  // feedback edge: frames of delay (graph.hpp)
   std::unique_ptr<EdgeRing> ring;
   Notifier* consumer_wake = nullptr;  // thread of the consuming stage
   Notifier* producer_wake = nullptr;  // thread of the producing stage (for back-pressure)
@@ -91,6 +92,13 @@ class InputBase : public PortBase {
     return true;
   }
   bool has_staged() const { return has_staged_; }
+  // The frame of the message queued behind the staged one, or -1 when there is none
+  // (deterministic replay only, where nothing evicts: a delayed input looks for the newest
+  // message of a frame it may see).
+  std::int64_t next_seq() const {
+    const void* p = edge_ ? edge_->ring->peek() : nullptr;
+    return p ? static_cast<std::int64_t>(header_of(p).seq) : -1;
+  }
   virtual const MsgHeader& staged_header() const = 0;
   virtual void drop_staged() = 0;  // discard the staged message
   virtual void begin_call() = 0;   // the staged message (if any) becomes the current one
@@ -98,6 +106,7 @@ class InputBase : public PortBase {
 
  protected:
   virtual void adopt_staged(void* slot) = 0;
+  virtual const MsgHeader& header_of(const void* slot) const = 0;
   bool has_staged_ = false;
   Edge* edge_ = nullptr;
   bool required_ = true;
@@ -147,6 +156,9 @@ class Input final : public InputBase {
 
  private:
   void adopt_staged(void* slot) override { staged_ = Msg<T>::adopt(static_cast<Slot<T>*>(slot)); }
+  const MsgHeader& header_of(const void* slot) const override {
+    return static_cast<const Slot<T>*>(slot)->header;
+  }
   Msg<T> staged_;
   Msg<T> current_;
 };

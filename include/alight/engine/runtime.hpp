@@ -127,6 +127,11 @@ class Runtime {
   bool step(Node& node, ThreadState& ts, TimeNs* next_wake);
   bool step_source(Node& node, ThreadState& ts, TimeNs* next_wake);
   bool gather_inputs(Node& node, bool* finished);
+  // A delayed (feedback) input at `frame`: stages what the frame may see; false while
+  // deterministic replay must wait for its producer.
+  bool take_delayed(InputBase& in, std::int64_t frame);
+  // Deterministic replay: moves the node's progress past frames it can no longer receive.
+  void advance_passed(Node& node);
   void call(Node& node, ThreadState& ts, const MsgHeader& header);
   void finish(Node& node);
   void watchdog_main();
