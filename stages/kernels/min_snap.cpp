@@ -248,4 +248,74 @@ Status plan_landing(const LandingPlanner::Config& c, const TrajectoryState& star
   return Status::ok();
 }
 
+TrajectoryState SnapSegment::sample(double t_s) const {
+  TrajectoryState st;
+  if (empty()) return st;
+  const double tau = std::clamp(t_s / duration_s, 0.0, 1.0);
+  Eigen::Vector3d* out[4] = {&st.position, &st.velocity, &st.acceleration, &st.jerk};
+  double scale = 1.0;
+  for (int d = 0; d < 4; ++d) {
+    Eigen::Vector3d acc = Eigen::Vector3d::Zero();
+    for (int k = kN - 1; k >= d; --k) acc = acc * tau + coeffs.col(k) * falling(k, d);
+    *out[d] = acc * scale;
+    scale /= duration_s;
+  }
+  return st;
+}
+
+SnapSegment solve_snap_segment(const TrajectoryState& start, const TrajectoryState& end,
+                               double duration_s) {
+  // In τ the d-th derivative scales by T^d: the constraints are on T^d · x^(d).
+  Eigen::Matrix<double, kN, kN> a = Eigen::Matrix<double, kN, kN>::Zero();
+  Eigen::Matrix<double, kN, 3> b;
+  double scale = 1.0;
+  for (int d = 0; d < 4; ++d) {
+    for (int i = d; i < kN; ++i) {
+      a(d, i) = i == d ? falling(i, d) : 0.0;  // τ = 0
+      a(4 + d, i) = falling(i, d);             // τ = 1
+    }
+    const Eigen::Vector3d& s0 = d == 0 ? start.position : state_derivative(start, d);
+    const Eigen::Vector3d& s1 = d == 0 ? end.position : state_derivative(end, d);
+    b.row(d) = (s0 * scale).transpose();
+    b.row(4 + d) = (s1 * scale).transpose();
+    scale *= duration_s;
+  }
+  SnapSegment seg;
+  seg.duration_s = duration_s;
+  seg.coeffs = a.fullPivLu().solve(b).transpose();
+  return seg;
+}
+
+Status plan_snap_segment(const TrajectoryState& start, const TrajectoryState& end,
+                         const TimeAllocation& limits, SnapSegment* out, bool* limits_met) {
+  if (!start.position.allFinite() || !start.velocity.allFinite() ||
+      !start.acceleration.allFinite() || !end.position.allFinite())
+    return Status(StatusCode::kInvalidArgument, "snap segment: non-finite state");
+  if (!(limits.max_speed_mps > 0.0) || !(limits.max_accel_mps2 > 0.0))
+    return Status(StatusCode::kInvalidArgument, "snap segment: limits must be positive");
+  const double dist = (end.position - start.position).norm();
+  const double v = limits.max_speed_mps, a = limits.max_accel_mps2;
+  // Trapezoid (or triangle) time for the distance, rest to rest.
+  const double t_ramp = v / a;
+  double t = dist < v * t_ramp ? 2.0 * std::sqrt(dist / a) : dist / v + t_ramp;
+  t = std::max(t, limits.min_segment_s);
+  *limits_met = false;
+  for (int it = 0; it <= 12; ++it) {
+    *out = solve_snap_segment(start, end, t);
+    double peak_v = 0.0, peak_a = 0.0;
+    constexpr int kSamples = 48;
+    for (int k = 0; k <= kSamples; ++k) {
+      const TrajectoryState s = out->sample(t * k / kSamples);
+      peak_v = std::max(peak_v, s.velocity.norm());
+      peak_a = std::max(peak_a, s.acceleration.norm());
+    }
+    if (peak_v <= v * 1.001 && peak_a <= a * 1.001) {
+      *limits_met = true;
+      break;
+    }
+    t *= 1.25;
+  }
+  return Status::ok();
+}
+
 }  // namespace alight::kernels

@@ -158,5 +158,55 @@ TEST(LandingPlan, FliesAboveTheSiteThenDescendsVertically) {
   EXPECT_LE(v, c.max_speed_mps * 1.01);
 }
 
+TEST(SnapSegment, EqualsTheMinSnapSolverOnOneSegment) {
+  // Same boundary states, same time: the fixed-size closed form and the KKT solver agree.
+  TrajectoryState start, end;
+  start.position = Vector3d(1, 2, 3);
+  start.velocity = Vector3d(0.5, -0.2, 0.1);
+  start.acceleration = Vector3d(0.1, 0.3, -0.2);
+  start.jerk = Vector3d(-0.05, 0.02, 0.0);
+  end.position = Vector3d(4, 0, 2);
+  end.velocity = Vector3d(0.2, 0, -0.1);
+  MinSnapProblem p;
+  p.waypoints = {start.position, end.position};
+  p.durations_s = {2.5};
+  p.start = start;
+  p.end = end;
+  PolyTrajectory traj;
+  ASSERT_TRUE(solve_min_snap(p, &traj));
+  const SnapSegment seg = solve_snap_segment(start, end, 2.5);
+  for (double t : {0.0, 0.3, 1.1, 2.0, 2.5}) {
+    const TrajectoryState a = traj.sample(t), b = seg.sample(t);
+    expect_vec_near(b.position, a.position, 1e-8, "position");
+    expect_vec_near(b.velocity, a.velocity, 1e-8, "velocity");
+    expect_vec_near(b.acceleration, a.acceleration, 1e-8, "acceleration");
+    expect_vec_near(b.jerk, a.jerk, 1e-7, "jerk");
+  }
+  expect_vec_near(seg.sample(99.0).position, end.position, 1e-9, "clamped past the end");
+}
+
+TEST(SnapSegment, PlannedTimeRespectsTheLimits) {
+  TrajectoryState start, end;
+  end.position = Vector3d(6, -3, 1);
+  SnapSegment seg;
+  bool met = false;
+  ASSERT_TRUE(plan_snap_segment(start, end, {1.5, 1.0, 0.5}, &seg, &met));
+  EXPECT_TRUE(met);
+  double vmax = 0, amax = 0;
+  for (int k = 0; k <= 400; ++k) {
+    const TrajectoryState s = seg.sample(seg.duration_s * k / 400);
+    vmax = std::max(vmax, s.velocity.norm());
+    amax = std::max(amax, s.acceleration.norm());
+  }
+  EXPECT_LE(vmax, 1.5 * 1.01);
+  EXPECT_LE(amax, 1.0 * 1.01);
+  EXPECT_GT(vmax, 0.8);  // not absurdly slow
+  // Zero distance still gives a valid (minimum-time) segment; non-finite input is refused.
+  ASSERT_TRUE(plan_snap_segment(start, start, {1.5, 1.0, 0.5}, &seg, &met));
+  EXPECT_NEAR(seg.duration_s, 0.5, 1e-12);
+  end.position.x() = std::nan("");
+  EXPECT_FALSE(plan_snap_segment(start, end, {1.5, 1.0, 0.5}, &seg, &met).is_ok());
+}
+
 }  // namespace
 }  // namespace alight::kernels

@@ -91,6 +91,29 @@ void trajectory_peaks(const PolyTrajectory& traj, int samples_per_segment, doubl
 Status solve_min_snap_with_limits(MinSnapProblem problem, const TimeAllocation& limits,
                                   int iterations, PolyTrajectory* out, bool* limits_met);
 
+// One segment of fixed size, for planning inside a real-time process(): the unique
+// 7th-order polynomial that meets position, velocity, acceleration and jerk at both ends,
+// which is what minimum snap gives for a single segment. Nothing here allocates.
+struct SnapSegment {
+  double duration_s = 0.0;
+  Eigen::Matrix<double, 3, PolyTrajectory::kCoeffs> coeffs =
+      Eigen::Matrix<double, 3, PolyTrajectory::kCoeffs>::Zero();  // in τ = t / duration
+  bool empty() const { return !(duration_s > 0.0); }
+  // Clamped to [0, duration_s].
+  TrajectoryState sample(double t_s) const;
+};
+
+// The segment from `start` to `end` in duration_s (> 0).
+SnapSegment solve_snap_segment(const TrajectoryState& start, const TrajectoryState& end,
+                               double duration_s);
+
+// The segment with its time chosen from the limits: the trapezoidal-profile time for the
+// distance (at least limits.min_segment_s), stretched until the sampled speed and
+// acceleration respect them (at most 12 times by 1.25). *limits_met as in
+// solve_min_snap_with_limits. kInvalidArgument for non-finite states.
+Status plan_snap_segment(const TrajectoryState& start, const TrajectoryState& end,
+                         const TimeAllocation& limits, SnapSegment* out, bool* limits_met);
+
 struct LandingPlanner {
   struct Config {
     double cruise_height_m = 2.0;    // hover point height above the site
