@@ -12,6 +12,10 @@ alight_test_dir(test_integration ${CMAKE_CURRENT_SOURCE_DIR}/integration
 # tools/eval-landing.sh against a stub alight (no pipeline run; a few seconds).
 add_test(NAME EvalLandingScript COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_eval_landing.sh)
 set_tests_properties(EvalLandingScript PROPERTIES LABELS test_tools TIMEOUT 60)
+# `alight run` exits 3 when a stage's process() fails, 0 on a clean run, 1 on a bad graph.
+add_test(NAME RunExitStatusScript
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_run_exit_status.sh $<TARGET_FILE:alight>)
+set_tests_properties(RunExitStatusScript PROPERTIES LABELS test_tools TIMEOUT 60)
 if(ALIGHT_WITH_PCL_REFERENCE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/pcl_reference/CMakeLists.txt)
   add_subdirectory(pcl_reference)
 endif()

@@ -1,5 +1,7 @@
 // alight run GRAPH.yaml — builds a graph, runs it in real time or deterministic replay, and
-// prints the run summary.
+// prints the run summary. Exit status: 0 a clean run, 1 the graph did not load, build or
+// start (or the summary could not be written), 2 a usage error, 3 the run completed but a
+// stage's process() returned an error.
 #include <csignal>
 #include <cstdio>
 #include <fstream>
@@ -14,6 +16,10 @@
 
 namespace alight::tools {
 namespace {
+
+// Distinct from 1 (nothing ran) so that scripts can tell a broken setup from a run whose
+// output exists but cannot be trusted.
+constexpr int kExitStageFailed = 3;
 
 std::atomic<bool> g_stop{false};
 void on_signal(int) {
@@ -30,7 +36,11 @@ int run_main(int argc, char** argv) {
   Args a("alight run",
          "Runs a dataflow graph and prints per-stage latency, deadline misses, "
          "drops and end-to-end latency.\nCtrl-C stops it cleanly: the sources stop, "
-         "the graph drains, and every output file is flushed.");
+         "the graph drains, and every output file is flushed.\n"
+         "Exit status: 0 the run completed without errors; 1 the graph did not load, build "
+         "or start, or the summary could not be written; 2 a usage error; 3 the run completed "
+         "but a stage's process() returned an error (counted as failures in the summary; the "
+         "first one is printed on stderr).");
   a.positional("GRAPH.yaml", "the graph to run (see graphs/)", &graph_path);
   a.option("--set", "NODE.PARAM=VALUE", "override a stage parameter (repeatable)", &sets);
   a.option("--trace", "FILE", "write a Chrome trace-event JSON (open it in Perfetto)", &trace_path);
@@ -101,6 +111,22 @@ int run_main(int argc, char** argv) {
       std::fprintf(stderr, "alight run: %s: cannot write the summary\n", summary_path.c_str());
       return 1;
     }
+  }
+  // Every output is written before this, so a failed run still leaves its evidence.
+  const engine::NodeSummary* failed = nullptr;
+  int failed_nodes = 0;
+  for (const auto& n : summary.nodes) {
+    if (n.failures == 0) continue;
+    if (!failed) failed = &n;
+    ++failed_nodes;
+  }
+  if (failed) {
+    std::fprintf(stderr, "alight run: node '%s' failed %llu of %llu calls, first error: %s",
+                 failed->name.c_str(), static_cast<unsigned long long>(failed->failures),
+                 static_cast<unsigned long long>(failed->calls), failed->first_error.c_str());
+    if (failed_nodes > 1) std::fprintf(stderr, " (and %d more nodes failed)", failed_nodes - 1);
+    std::fprintf(stderr, "\n");
+    return kExitStageFailed;
   }
   return 0;
 }

@@ -9,11 +9,14 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <functional>
 #include <limits>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "alight/status.hpp"
@@ -63,10 +66,10 @@ class ParamTable {
   }
   ParamTable& add(const char* key, bool C::*f, const char* help) {
     entries_.push_back({{key, "", help, "", "true|false"},
-                        [f](const YAML::Node& n, C& c, const SourceLoc& at) {
+                        [f](const YAML::Node& n, C& c, const SourceLoc&) {
                           bool v;
-                          if (!YAML::convert<bool>::decode(n, v))
-                            return error(at, n, "expected true or false");
+                          if (!n.IsScalar() || !YAML::convert<bool>::decode(n, v))
+                            return error(n, "expected true or false");
                           c.*f = v;
                           return Status::ok();
                         },
@@ -78,15 +81,14 @@ class ParamTable {
     std::string range;
     for (const auto& ch : choices) range += (range.empty() ? "" : "|") + ch;
     entries_.push_back({{key, "", help, "", range},
-                        [f, choices, key](const YAML::Node& n, C& c, const SourceLoc& at) {
-                          if (!n.IsScalar()) return error(at, n, "expected a string");
+                        [f, choices, key](const YAML::Node& n, C& c, const SourceLoc&) {
+                          if (!n.IsScalar()) return error(n, "expected a string");
                           std::string v = n.Scalar();
                           if (!choices.empty()) {
                             bool ok = false;
                             for (const auto& ch : choices) ok = ok || ch == v;
                             if (!ok)
-                              return error(at, n,
-                                           ("'" + v + "' is not one of the choices").c_str());
+                              return error(n, ("'" + v + "' is not one of the choices").c_str());
                           }
                           c.*f = v;
                           (void)key;
@@ -96,7 +98,8 @@ class ParamTable {
     return *this;
   }
 
-  // Fills cfg from a YAML map. Unknown keys, wrong types and out-of-range values fail.
+  // Fills cfg from a YAML map. Unknown keys, wrong types and shapes, non-finite and
+  // out-of-range values fail with a Status; nothing here throws (no unchecked as<>()).
   Status apply(const YAML::Node& params, C& cfg, const std::string& file,
                const std::string& node_name) const {
     if (!params || params.IsNull()) return Status::ok();
@@ -104,7 +107,12 @@ class ParamTable {
       return Status::make(StatusCode::kInvalidArgument, "%s: node '%s': params: expected a map",
                           loc_of(file, params).where().c_str(), node_name.c_str());
     for (auto it = params.begin(); it != params.end(); ++it) {
-      const std::string key = it->first.as<std::string>();
+      // A sequence or map as a key (`? [a] : 1`) is valid YAML; as<std::string>() would throw.
+      if (!it->first.IsScalar())
+        return Status::make(StatusCode::kInvalidArgument,
+                            "%s: node '%s': params: a parameter name must be a string",
+                            loc_of(file, it->first).where().c_str(), node_name.c_str());
+      const std::string key = it->first.Scalar();
       const Entry* e = find(key);
       if (!e) {
         std::string known;
@@ -113,7 +121,9 @@ class ParamTable {
             StatusCode::kInvalidArgument, "%s: node '%s': unknown parameter '%s' (known: %s)",
             loc_of(file, it->first).where().c_str(), node_name.c_str(), key.c_str(), known.c_str());
       }
-      SourceLoc at = loc_of(file, it->second);
+      // An empty value (`key:` then a newline) is marked by yaml-cpp where the next token
+      // starts, a line late; the key is where the user looks.
+      SourceLoc at = loc_of(file, it->second.IsNull() ? it->first : it->second);
       Status s = e->set(it->second, cfg, at);
       if (!s.is_ok())
         return Status::make(s.code(), "%s: node '%s': parameter '%s': %s", at.where().c_str(),
@@ -139,9 +149,39 @@ class ParamTable {
     std::function<std::string(const C&)> show;
   };
 
-  static Status error(const SourceLoc&, const YAML::Node& n, const char* what) {
-    return Status::make(StatusCode::kInvalidArgument, "%s (got '%s')", what,
-                        n.IsScalar() ? n.Scalar().c_str() : "a non-scalar");
+  // apply() prefixes file:line, node and parameter. A non-scalar is named by its shape: its
+  // Scalar() is empty, and "got ''" would hide that a list or map was written.
+  static Status error(const YAML::Node& n, const char* what,
+                      StatusCode code = StatusCode::kInvalidArgument) {
+    if (n.IsScalar()) return Status::make(code, "%s (got '%s')", what, n.Scalar().c_str());
+    const char* shape = n.IsSequence() ? "a sequence" : n.IsMap() ? "a map" : "null";
+    return Status::make(code, "%s (got %s)", what, shape);
+  }
+
+  // Why a value did not convert to V. yaml-cpp reports an overflowing literal (`1e20` or
+  // `3000000000` for an int, `1e39` for a float) just as unconvertible; saying "outside the
+  // range" instead points at the value, not at its spelling.
+  template <class V>
+  static Status number_error(const YAML::Node& n) {
+    constexpr bool integral = std::is_integral_v<V>;
+    double d = 0;
+    const bool overflow = n.IsScalar() && YAML::convert<double>::decode(n, d) && std::isfinite(d) &&
+                          (!integral || d == std::floor(d)) &&
+                          (d < static_cast<double>(std::numeric_limits<V>::lowest()) ||
+                           d > static_cast<double>(std::numeric_limits<V>::max()));
+    if (!overflow) {
+      if constexpr (!integral) return error(n, "expected a number");
+      char what[48];
+      std::snprintf(what, sizeof(what), "expected a number: a %d-bit integer",
+                    static_cast<int>(8 * sizeof(V)));
+      return error(n, what);
+    }
+    if constexpr (integral)
+      return Status::make(StatusCode::kOutOfRange, "%s is outside the range of a %d-bit integer",
+                          n.Scalar().c_str(), static_cast<int>(8 * sizeof(V)));
+    else
+      return Status::make(StatusCode::kOutOfRange, "%s is outside the range of a %d-bit float",
+                          n.Scalar().c_str(), static_cast<int>(8 * sizeof(V)));
   }
 
   template <class V>
@@ -150,10 +190,14 @@ class ParamTable {
     std::ostringstream range;
     range << "[" << lo << ", " << hi << "]";
     entries_.push_back({{key, unit, help, "", range.str()},
-                        [f, lo, hi](const YAML::Node& n, C& c, const SourceLoc& at) {
-                          V v;
+                        [f, lo, hi](const YAML::Node& n, C& c, const SourceLoc&) {
+                          V v{};
                           if (!n.IsScalar() || !YAML::convert<V>::decode(n, v))
-                            return error(at, n, "expected a number");
+                            return number_error<V>(n);
+                          // yaml-cpp decodes .nan, .inf and -.inf; NaN fails no comparison
+                          // and an infinity passes an open-ended range, so test first.
+                          if constexpr (std::is_floating_point_v<V>)
+                            if (!std::isfinite(v)) return error(n, "expected a finite number");
                           if (static_cast<double>(v) < lo || static_cast<double>(v) > hi)
                             return Status::make(StatusCode::kOutOfRange, "%s is outside [%g, %g]",
                                                 n.Scalar().c_str(), lo, hi);
