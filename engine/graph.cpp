@@ -2,6 +2,7 @@
 #include "alight/engine/graph.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <set>
@@ -84,7 +85,9 @@ Status err(const SourceLoc& at, const char* fmt, const std::string& a = "",
 Status check_keys(const std::string& file, const YAML::Node& map, const char* what,
                   const std::set<std::string>& allowed) {
   for (auto it = map.begin(); it != map.end(); ++it) {
-    const std::string key = it->first.as<std::string>();
+    if (!it->first.IsScalar())
+      return err(loc_of(file, it->first), "%s: a key must be a plain name", what);
+    const std::string key = it->first.Scalar();
     if (!allowed.count(key)) {
       std::string known;
       for (const auto& k : allowed) known += (known.empty() ? "" : ", ") + k;
@@ -102,7 +105,19 @@ Status read_scalar(const std::string& file, const YAML::Node& map, const char* k
   T v;
   if (!n.IsScalar() || !YAML::convert<T>::decode(n, v))
     return err(loc_of(file, n), "%s: '%s' has the wrong type", what, key);
+  if constexpr (std::is_floating_point_v<T>)
+    if (!std::isfinite(v)) return err(loc_of(file, n), "%s: '%s' must be finite", what, key);
   *out = v;
+  return Status::ok();
+}
+
+// A plain string value (a sequence or a map there is an error, not an exception).
+Status read_string(const std::string& file, const YAML::Node& map, const char* key,
+                   std::string* out, const char* what) {
+  const YAML::Node n = map[key];
+  if (!n) return Status::ok();
+  if (!n.IsScalar()) return err(loc_of(file, n), "%s: '%s' must be a plain string", what, key);
+  *out = n.Scalar();
   return Status::ok();
 }
 
@@ -133,9 +148,10 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
   spec.file = file;
   if (!root.IsMap()) return err(loc_of(file, root), "a graph file must be a YAML map");
   ALIGHT_RETURN_IF_ERROR(check_keys(file, root, "the graph", {"name", "clock", "nodes", "edges"}));
-  if (root["name"]) spec.name = root["name"].as<std::string>();
+  ALIGHT_RETURN_IF_ERROR(read_string(file, root, "name", &spec.name, "the graph"));
   if (const auto c = root["clock"]) {
-    const std::string v = c.as<std::string>();
+    std::string v;
+    ALIGHT_RETURN_IF_ERROR(read_string(file, root, "clock", &v, "the graph"));
     if (v == "realtime")
       spec.clock = ClockKind::kRealtime;
     else if (v == "replay")
@@ -161,7 +177,7 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
     ns.type = n["stage"].Scalar();
     if (n["params"]) ns.params = n["params"];
     const std::string what = "node '" + ns.name + "'";
-    if (n["thread"]) ns.thread = n["thread"].as<std::string>();
+    ALIGHT_RETURN_IF_ERROR(read_string(file, n, "thread", &ns.thread, what.c_str()));
     ALIGHT_RETURN_IF_ERROR(read_scalar(file, n, "core", &ns.core, what.c_str()));
     ALIGHT_RETURN_IF_ERROR(read_scalar(file, n, "priority", &ns.priority, what.c_str()));
     ALIGHT_RETURN_IF_ERROR(read_scalar(file, n, "idle_spin_us", &ns.idle_spin_us, what.c_str()));
@@ -188,7 +204,8 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
                    v);
     }
     if (const auto m = n["on_miss"]) {
-      const std::string v = m.as<std::string>();
+      std::string v;
+      ALIGHT_RETURN_IF_ERROR(read_string(file, n, "on_miss", &v, what.c_str()));
       if (v == "continue")
         ns.on_miss = OnMiss::kContinue;
       else if (v == "skip_next")
@@ -220,7 +237,8 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
       if (es.delay < 0 || es.delay > 1000)
         return err(loc_of(file, e["delay"]), "edge: delay must be in [0, 1000] frames");
       if (const auto o = e["overflow"]) {
-        const std::string v = o.as<std::string>();
+        std::string v;
+        ALIGHT_RETURN_IF_ERROR(read_string(file, e, "overflow", &v, "edge"));
         if (v == "drop_oldest")
           es.overflow = Overflow::kDropOldest;
         else if (v == "drop_newest")
@@ -258,6 +276,10 @@ Status apply_param_override(GraphSpec& spec, const std::string& assignment) {
   for (auto& n : spec.nodes) {
     if (n.name != node) continue;
     if (!n.params || n.params.IsNull()) n.params = YAML::Node(YAML::NodeType::Map);
+    if (!n.params.IsMap())
+      return Status::make(StatusCode::kInvalidArgument,
+                          "--set '%s': node '%s' has params that are not a map", assignment.c_str(),
+                          node.c_str());
     n.params[key] = value;
     return Status::ok();
   }

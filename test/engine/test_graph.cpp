@@ -227,5 +227,44 @@ TEST(Graph, BadIdleSpinKnobsNameTheKey) {
   EXPECT_NE(e.find("idle_spin_us must be in"), std::string::npos) << e;
 }
 
+TEST(Graph, WrongShapedValuesAreErrorsNotExceptions) {
+  // A sequence or a map where a string belongs, and non-finite numbers: each names its line.
+  const struct {
+    const char* node_extra;
+    const char* expect;
+  } cases[] = {
+      {"on_miss: [continue]", "on_miss"},   {"thread: {a: 1}", "thread"},
+      {"deadline_ms: .nan", "deadline_ms"}, {"deadline_ms: .inf", "deadline_ms"},
+      {"rate_hz: .nan", "rate_hz"},
+  };
+  for (const auto& c : cases) {
+    const std::string yaml = std::string("nodes:\n  - {name: src, stage: counter_source, ") +
+                             c.node_extra + "}\n  - {name: sink, stage: seq_check}\n" +
+                             "edges:\n  - {from: src.out, to: sink.in}\n";
+    std::string e;
+    EXPECT_NO_THROW(e = build_error(yaml)) << c.node_extra;
+    EXPECT_NE(e.find("g.yaml:2"), std::string::npos) << c.node_extra << ": " << e;
+    EXPECT_NE(e.find(c.expect), std::string::npos) << c.node_extra << ": " << e;
+  }
+  std::string e;
+  EXPECT_NO_THROW(e = build_error("name: [x]\nnodes:\n  - {name: a, stage: counter_source}\n"));
+  EXPECT_NE(e.find("g.yaml:1"), std::string::npos) << e;
+  EXPECT_NO_THROW(e = build_error(std::string(kValid) + "  - {from: src.out, to: sink.in, "
+                                                        "overflow: [block]}\n"));
+  EXPECT_NE(e.find("overflow"), std::string::npos) << e;
+  EXPECT_NO_THROW(e = build_error("nodes:\n  - {[a]: 1, name: a, stage: counter_source}\n"));
+  EXPECT_NE(e.find("plain name"), std::string::npos) << e;
+}
+
+TEST(Graph, SetOnScalarParamsIsAnError) {
+  GraphSpec spec;
+  ASSERT_TRUE(
+      parse_graph("nodes:\n  - {name: src, stage: counter_source, params: 5}\n", "g.yaml", &spec)
+          .is_ok());
+  Status s;
+  EXPECT_NO_THROW(s = apply_param_override(spec, "src.count=3"));
+  EXPECT_FALSE(s.is_ok());
+}
+
 }  // namespace
 }  // namespace alight::engine
