@@ -35,6 +35,17 @@ Status OutliersStage::configure(const Config& c) {
   k.stddev_mul = c.stddev_mul;
   return kernel_.configure(k, kMaxCloudPoints);
 }
+Status OutliersStage::process(engine::Context& ctx) {
+  const Status s = filter(ctx);
+  if (s.code() != StatusCode::kFailedPrecondition) return s;  // too few points, or not
+  ++sparse_frames_;
+  auto m = out.acquire();
+  if (!m) return Status(StatusCode::kResourceExhausted, "outliers: pool exhausted");
+  m->points.clear();
+  m->pose = in.get().pose;
+  out.publish(std::move(m));
+  return Status::ok();
+}
 
 // --- mls -------------------------------------------------------------------------------
 

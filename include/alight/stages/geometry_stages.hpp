@@ -73,6 +73,9 @@ class VoxelStage final : public CloudFilterStage<kernels::VoxelGrid> {
 // mean_k nearest neighbours exceeds the global mean + stddev_mul·σ.
 //   inputs: in (Cloud)  outputs: out (Cloud)
 //   params: mean_k (10), stddev_mul (1.0)
+//   sparse frames: with mean_k finite points or fewer nothing can be judged, so nothing is
+//   kept: the frame passes on empty (it still reaches the map) and is counted
+//   (sparse_frames(); a camera just above the ground, or seeing only sky)
 class OutliersStage final : public CloudFilterStage<kernels::StatisticalOutlierRemoval> {
  public:
   struct Config {
@@ -81,6 +84,11 @@ class OutliersStage final : public CloudFilterStage<kernels::StatisticalOutlierR
   };
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
+  Status process(engine::Context& ctx) override;
+  std::uint64_t sparse_frames() const { return sparse_frames_; }
+
+ private:
+  std::uint64_t sparse_frames_ = 0;
 };
 
 // mls — moving least squares smoothing (PCL's SIMPLE projection).
