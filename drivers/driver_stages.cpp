@@ -1,4 +1,5 @@
 #include "alight/drivers/driver_stages.hpp"
+#include "alight/drivers/sim_flight.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -8,6 +9,7 @@
 
 #include "alight/engine/spin_pause.hpp"
 #include "alight/stages/messages.hpp"
+#include "driver_internal.hpp"
 
 namespace alight::drivers {
 
@@ -47,6 +49,8 @@ std::unique_ptr<engine::SpscQueue<T>> slot_queue(int in_flight) {
       engine::SpscQueue<T>::capacity_for_in_flight(static_cast<std::size_t>(in_flight)));
 }
 
+}  // namespace
+
 std::shared_ptr<TruthMap> to_truth(const GroundTruthMap& g) {
   auto t = std::make_shared<TruthMap>();
   t->cell_m = g.cell_m;
@@ -58,8 +62,15 @@ std::shared_ptr<TruthMap> to_truth(const GroundTruthMap& g) {
   return t;
 }
 
-// Every pooled Frame gets buffers of the rig's sizes, so rendering or reading into it does
-// not allocate.
+std::shared_ptr<TruthMap> simulator_truth(const Simulator& sim, int plane_radius_cells) {
+  std::shared_ptr<TruthMap> truth = to_truth(sim.ground_truth(0.1, 15.0, 0.05, plane_radius_cells));
+  const Simulator* s = &sim;
+  truth->patch_safe = [s](double x0, double y0, double x1, double y1) {
+    return s->judge_patch(x0, y0, x1, y1).safe;
+  };
+  return truth;
+}
+
 void init_frame(Frame& f, const RigCalibration& rig) {
   f.left.create(rig.left.height, rig.left.width, CV_8UC1);
   f.right.create(rig.right.height, rig.right.width, CV_8UC1);
@@ -67,7 +78,6 @@ void init_frame(Frame& f, const RigCalibration& rig) {
   f.depth.create(rig.left.height, rig.left.width, CV_32FC1);
   f.labels.create(rig.rgb.height, rig.rgb.width, CV_8UC1);
 }
-}  // namespace
 
 // --- sim_source ------------------------------------------------------------------------
 
@@ -100,16 +110,10 @@ Status SimSourceStage::configure(const Config& c) {
 Status SimSourceStage::start(engine::StartContext& sc) {
   const RigCalibration rig = sim_->calibration();
   sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
-  {
-    std::shared_ptr<TruthMap> truth = to_truth(
-        sim_->ground_truth(0.1, 15.0, 0.05, static_cast<int>(config_.truth_plane_radius_cells)));
-    // The simulator outlives every stop(), where map_report asks this.
-    const Simulator* sim = sim_.get();
-    truth->patch_safe = [sim](double x0, double y0, double x1, double y1) {
-      return sim->judge_patch(x0, y0, x1, y1).safe;
-    };
-    sc.board().put<TruthMap>(kBoardGroundTruth, truth);
-  }
+  // The simulator outlives every stop(), where map_report asks the truth's patch judge.
+  sc.board().put<TruthMap>(
+      kBoardGroundTruth,
+      simulator_truth(*sim_, static_cast<int>(config_.truth_plane_radius_cells)));
   frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
   count_ = hover_start_frames_ + sim_->num_frames() + hover_end_frames_;
   if (config_.frames > 0 && static_cast<std::size_t>(config_.frames) < count_)
@@ -367,6 +371,8 @@ void RecorderStage::stop() {
 
 void register_driver_stages(engine::StageRegistry& r) {
   r.add<SimSourceStage>("sim_source", "renders a simulated scenario's flight (Frames)");
+  r.add<SimFlightStage>("sim_flight",
+                        "flies a simulated quadrotor on the mission's commands (Frames, status)");
   r.add<ReplaySourceStage>("replay_source", "replays a recorded dataset (Frames)");
   r.add<RecorderStage>("recorder", "writes Frames as a dataset");
 }

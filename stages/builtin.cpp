@@ -3,6 +3,7 @@
 #include "alight/engine/testing_stages.hpp"
 #include "alight/stages/geometry_stages.hpp"
 #include "alight/stages/map_stages.hpp"
+#include "alight/stages/mission_stage.hpp"
 #include "alight/stages/perception_stages.hpp"
 
 namespace alight::stages {
@@ -21,6 +22,7 @@ void register_builtin_stages(engine::StageRegistry& r) {
   r.add<AssessStage>("assess", "landing-patch search with J = alpha*J_d + beta/J_un");
   r.add<MapReportStage>("map_report", "saves and renders the map, scores it against truth");
   r.add<PlanStage>("plan", "min-snap approach and descent to the final site");
+  r.add<MissionStage>("mission", "the landing mission: survey, select, approach, descend, land");
 }
 
 }  // namespace alight::stages

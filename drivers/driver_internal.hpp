@@ -1,0 +1,21 @@
+// What the driver stages share: buffers sized for a rig, and the simulator's ground truth in
+// the pipeline's form.
+#pragma once
+
+#include <memory>
+
+#include "alight/drivers/simulator.hpp"
+#include "alight/frame.hpp"
+#include "alight/stages/messages.hpp"
+
+namespace alight::drivers {
+
+// Every pooled Frame gets buffers of the rig's sizes, so rendering or reading into it does
+// not allocate.
+void init_frame(Frame& f, const RigCalibration& rig);
+std::shared_ptr<TruthMap> to_truth(const GroundTruthMap& g);
+// The simulator's truth on the landing grid, with its whole-patch judge (the simulator must
+// outlive every user of the map: stages ask it in stop()).
+std::shared_ptr<TruthMap> simulator_truth(const Simulator& sim, int plane_radius_cells);
+
+}  // namespace alight::drivers

@@ -1,0 +1,122 @@
+// mission — the landing mission's state machine: it flies the survey, picks the site, flies
+// the min-snap approach, descends while re-assessing, and touches down, or aborts and
+// re-plans, or gives up and holds. Every transition carries its reason.
+//
+// Datasheet
+//   inputs   status (VehicleStatus, the vehicle's frame), update (GridUpdate: reads the map in
+//            place, so it runs on the grid's thread), site (Site, optional: assess's best)
+//   outputs  command (VehicleCommand, one per frame it handles; close the loop with a
+//            delayed edge to the vehicle)
+//   states   takeoff → survey → select → approach → descend ⇄ recheck → touchdown → landed;
+//            from approach, descend, recheck and touchdown: abort (climb back to the cruise
+//            height over the point, then select again); select with no safe site: hold
+//            (select_wait_s) then give_up (climb to cruise height and hold: the flight ends);
+//            after max_aborts aborts: give_up; a crash reported by the vehicle: crashed
+//   checks   the chosen patch must stay safe on the map (site_still_safe: every cell p ≥ 0.95
+//            and flat) at every frame from the approach down to the last checkpoint, and
+//            after a hold of recheck_s at each checkpoint height (check_high_m, check_low_m
+//            above the site) while the map sharpens; a failed check aborts. Below check_low_m
+//            the mission is committed: the stereo's nearest range leaves the site unseen
+//            there. The ground reported under the vehicle in any airborne state is landed.
+//   plans    one fixed-size min-snap segment per leg (kernels::plan_snap_segment), from the
+//            vehicle's estimated state; the approach flies at max(current height, site +
+//            cruise_height_m); the last leg ends touchdown_overshoot_m below the site, still
+//            descending at touchdown_speed_mps, so that contact is certain
+//   report   outcome, transitions with times and reasons, aborts, the final site; as trace
+//            events, one instant per transition named after the new state
+//   memory   process() allocates nothing: fixed-size plans, a fixed transition log (64;
+//            later ones are counted)
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "alight/engine/registry.hpp"
+#include "alight/engine/reporter.hpp"
+#include "alight/engine/stage.hpp"
+#include "alight/flight.hpp"
+#include "alight/stages/messages.hpp"
+
+namespace alight::stages {
+
+enum class MissionState : std::uint8_t {
+  kTakeoff,
+  kSurvey,
+  kSelect,
+  kHold,
+  kApproach,
+  kDescend,
+  kRecheck,
+  kTouchdown,
+  kLanded,
+  kAbort,
+  kGiveUp,
+  kCrashed,
+};
+const char* to_string(MissionState s);
+
+class MissionStage final : public engine::Stage, public engine::Reporter {
+ public:
+  struct Config {
+    double cruise_height_m = 2.0;
+    double check_high_m = 1.5;
+    double check_low_m = 0.7;
+    double recheck_s = 0.5;
+    double max_speed_mps = 1.5;
+    double max_accel_mps2 = 1.0;
+    double descent_speed_mps = 0.4;
+    double touchdown_speed_mps = 0.25;
+    double touchdown_overshoot_m = 0.15;
+    double select_wait_s = 5.0;
+    std::int64_t max_aborts = 3;
+  };
+  MissionStage() { update.set_needs_producer_thread(); }
+  static void declare(engine::ParamTable<Config>& t);
+  Status configure(const Config& c);
+  Status process(engine::Context& ctx) override;
+
+  std::string report_text() const override;
+  std::string report_json() const override;
+
+  engine::Input<VehicleStatus> status{this, "status"};
+  engine::Input<GridUpdate> update{this, "update"};
+  engine::Input<Site> site{this, "site", engine::PortRequirement::kOptional};
+  engine::Output<VehicleCommand> command{this, "command"};
+
+  struct Transition {
+    double t_s = 0.0;
+    MissionState from = MissionState::kTakeoff, to = MissionState::kTakeoff;
+    Eigen::Vector3d at_W = Eigen::Vector3d::Zero();
+    std::array<char, 120> reason{};
+  };
+  MissionState state() const { return state_; }
+  int aborts() const { return aborts_; }
+  const kernels::LandingSite& target() const { return target_; }
+
+ private:
+  void go(MissionState to, const char* fmt, ...) __attribute__((format(printf, 3, 4)));
+  // Plans the leg from the vehicle's state to `end` (end_velocity along z only); false (and
+  // a give-up) if the planner refuses.
+  bool plan_leg(const Eigen::Vector3d& end, double end_vz, double max_speed);
+  double height_above_site() const { return position_.z() - target_.position_W.z(); }
+  bool leg_done() const;
+
+  Config config_;
+  MissionState state_ = MissionState::kTakeoff;
+  bool entered_ = false;  // the current state's entry action ran
+  TimeNs now_ns_ = 0, t_start_ns_ = -1, state_since_ns_ = 0;
+  Eigen::Vector3d position_ = Eigen::Vector3d::Zero(), velocity_ = Eigen::Vector3d::Zero();
+  double yaw_ = 0.0;
+  VehicleStatus status_;
+  kernels::LandingSite latest_site_, target_;
+  VehicleCommand cmd_;
+  std::uint32_t plan_id_ = 0;
+  bool next_check_low_ = false;  // the recheck hold at check_high_m done
+  int aborts_ = 0;
+  bool finished_ = false;
+  std::array<Transition, 64> log_{};
+  int log_n_ = 0, log_dropped_ = 0;
+};
+
+}  // namespace alight::stages

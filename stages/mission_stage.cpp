@@ -1,0 +1,387 @@
+// The landing mission's state machine (see mission_stage.hpp).
+#include "alight/stages/mission_stage.hpp"
+
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <sstream>
+
+#include "alight/engine/trace.hpp"
+
+namespace alight::stages {
+
+using engine::ParamTable;
+
+const char* to_string(MissionState s) {
+  switch (s) {
+    case MissionState::kTakeoff:
+      return "takeoff";
+    case MissionState::kSurvey:
+      return "survey";
+    case MissionState::kSelect:
+      return "select";
+    case MissionState::kHold:
+      return "hold";
+    case MissionState::kApproach:
+      return "approach";
+    case MissionState::kDescend:
+      return "descend";
+    case MissionState::kRecheck:
+      return "recheck";
+    case MissionState::kTouchdown:
+      return "touchdown";
+    case MissionState::kLanded:
+      return "landed";
+    case MissionState::kAbort:
+      return "abort";
+    case MissionState::kGiveUp:
+      return "give_up";
+    case MissionState::kCrashed:
+      return "crashed";
+  }
+  return "?";
+}
+
+namespace {
+// The terminal view of the mission, as `alight mission` reports it.
+const char* outcome_of(MissionState s) {
+  switch (s) {
+    case MissionState::kLanded:
+      return "landed";
+    case MissionState::kGiveUp:
+      return "gave_up";
+    case MissionState::kCrashed:
+      return "crashed";
+    default:
+      return "failed";
+  }
+}
+
+void json_string(std::ostringstream& os, const char* s) {
+  os << '"';
+  for (; *s; ++s) {
+    if (*s == '"' || *s == '\\') os << '\\';
+    os << *s;
+  }
+  os << '"';
+}
+}  // namespace
+
+void MissionStage::declare(ParamTable<Config>& t) {
+  t.add("cruise_height_m", &Config::cruise_height_m, "m",
+        "hover height above the site before the descent", 0.5, 50);
+  t.add("check_high_m", &Config::check_high_m, "m", "first re-assessment height above the site",
+        0.2, 50);
+  t.add("check_low_m", &Config::check_low_m, "m", "last re-assessment height above the site", 0.2,
+        50);
+  t.add("recheck_s", &Config::recheck_s, "s", "hold at each checkpoint while the map sharpens",
+        0, 30);
+  t.add("max_speed_mps", &Config::max_speed_mps, "m/s", "approach speed limit", 0.1, 20);
+  t.add("max_accel_mps2", &Config::max_accel_mps2, "m/s^2", "acceleration limit of every leg",
+        0.1, 20);
+  t.add("descent_speed_mps", &Config::descent_speed_mps, "m/s", "descent speed limit", 0.05, 5);
+  t.add("touchdown_speed_mps", &Config::touchdown_speed_mps, "m/s",
+        "vertical speed the last leg still has at the site's height", 0.02, 2);
+  t.add("touchdown_overshoot_m", &Config::touchdown_overshoot_m, "m",
+        "the last leg ends this far below the site, so that contact is certain", 0, 1);
+  t.add("select_wait_s", &Config::select_wait_s, "s",
+        "hold this long for a safe site after the survey before giving up", 0, 600);
+  t.add("max_aborts", &Config::max_aborts, "", "aborts before the mission gives up", 0, 100);
+}
+
+Status MissionStage::configure(const Config& c) {
+  if (!(c.check_low_m < c.check_high_m && c.check_high_m < c.cruise_height_m))
+    return Status(StatusCode::kInvalidArgument,
+                  "check_low_m < check_high_m < cruise_height_m is needed (the descent's "
+                  "checkpoints lie between the hover point and the site)");
+  config_ = c;
+  return Status::ok();
+}
+
+void MissionStage::go(MissionState to, const char* fmt, ...) {
+  if (log_n_ < static_cast<int>(log_.size())) {
+    Transition& tr = log_[log_n_++];
+    tr.t_s = t_start_ns_ >= 0 ? (now_ns_ - t_start_ns_) / 1e9 : 0.0;
+    tr.from = state_;
+    tr.to = to;
+    tr.at_W = position_;
+    va_list args;
+    va_start(args, fmt);
+    std::vsnprintf(tr.reason.data(), tr.reason.size(), fmt, args);
+    va_end(args);
+  } else {
+    ++log_dropped_;
+  }
+  engine::trace_emit('i', to_string(to), static_cast<std::int64_t>(plan_id_));
+  state_ = to;
+  state_since_ns_ = now_ns_;
+  entered_ = false;
+}
+
+bool MissionStage::plan_leg(const Eigen::Vector3d& end, double end_vz, double max_speed) {
+  kernels::TrajectoryState start, goal;
+  start.position = position_;
+  start.velocity = velocity_;
+  goal.position = end;
+  goal.velocity = Eigen::Vector3d(0, 0, end_vz);
+  bool met = false;
+  const Status s = kernels::plan_snap_segment(
+      start, goal, {max_speed, config_.max_accel_mps2, 0.5}, &cmd_.segment, &met);
+  if (!s.is_ok()) return false;
+  cmd_.mode = VehicleCommand::Mode::kTrajectory;
+  cmd_.t0_ns = now_ns_;
+  cmd_.yaw_rad = yaw_;
+  cmd_.hold_W = end;
+  cmd_.plan_id = ++plan_id_;
+  return true;
+}
+
+bool MissionStage::leg_done() const {
+  return cmd_.mode != VehicleCommand::Mode::kTrajectory ||
+         now_ns_ >= cmd_.t0_ns + static_cast<TimeNs>(cmd_.segment.duration_s * 1e9);
+}
+
+Status MissionStage::process(engine::Context& ctx) {
+  now_ns_ = ctx.header().stamp_ns;
+  if (t_start_ns_ < 0) t_start_ns_ = now_ns_;
+  status_ = status.get();
+  position_ = status_.odometry.T_W_B.translation();
+  velocity_ = status_.velocity_W;
+  {
+    const Eigen::Matrix3d R = status_.odometry.T_W_B.linear();
+    yaw_ = std::atan2(R(1, 0), R(0, 0));
+  }
+  if (site.has()) latest_site_ = site.get().site;
+  const kernels::GridMap* map = update.get().map;
+  const auto site_safe = [&](const kernels::LandingSite& s) {
+    return map && kernels::site_still_safe(*map, s);
+  };
+  if (status_.crashed && state_ != MissionState::kCrashed) {
+    go(MissionState::kCrashed, "the vehicle reports a collision");
+    finished_ = true;
+  }
+
+  // A state's entry action runs in the frame it is entered; a transition it makes runs the
+  // next state's entry at once (bounded: a plan never needs more than a few).
+  for (int hop = 0; hop < 6; ++hop) {
+    const MissionState before = state_;
+    const bool entering = !entered_;
+    entered_ = true;
+    // Below the last checkpoint the mission is committed: the stereo's nearest range (its
+    // disparity search) leaves the site's cells unseen, so the map no longer speaks of them.
+    const bool monitored = state_ == MissionState::kApproach || state_ == MissionState::kDescend ||
+                           state_ == MissionState::kRecheck;
+    const bool airborne = state_ != MissionState::kTakeoff && state_ != MissionState::kLanded &&
+                          state_ != MissionState::kCrashed;
+    if (airborne && status_.on_ground) {
+      const double err = (position_ - target_.position_W).head<2>().norm();
+      go(MissionState::kLanded, "on the ground, %.3f m from the site's centre", err);
+      continue;
+    }
+    if (monitored && !site_safe(target_)) {
+      go(MissionState::kAbort, "site (%.2f, %.2f) no longer safe on the map during %s, %.2f m above it",
+         target_.position_W.x(), target_.position_W.y(), to_string(before), height_above_site());
+      continue;
+    }
+    switch (state_) {
+      case MissionState::kTakeoff:
+        if (entering && !plan_leg(status_.survey_start_W, 0.0, config_.max_speed_mps)) {
+          go(MissionState::kGiveUp, "no take-off plan to the survey's start");
+          break;
+        }
+        if (leg_done() && (position_ - status_.survey_start_W).norm() < 0.3)
+          go(MissionState::kSurvey, "at the survey's start, %.2f m up", position_.z());
+        break;
+      case MissionState::kSurvey:
+        if (entering) {
+          cmd_.mode = VehicleCommand::Mode::kSurvey;
+          cmd_.survey_t0_ns = now_ns_;
+          cmd_.plan_id = ++plan_id_;
+        }
+        if (status_.survey_done) go(MissionState::kSelect, "survey flown");
+        break;
+      case MissionState::kSelect:
+        if (!latest_site_.found || !site_safe(latest_site_)) {
+          go(MissionState::kHold, latest_site_.found ? "the best site is not safe on the map now"
+                                                     : "no safe patch on the map yet");
+          break;
+        }
+        target_ = latest_site_;
+        {
+          const Eigen::Vector3d hover(
+              target_.position_W.x(), target_.position_W.y(),
+              std::max(position_.z(), target_.position_W.z() + config_.cruise_height_m));
+          if (!plan_leg(hover, 0.0, config_.max_speed_mps)) {
+            go(MissionState::kGiveUp, "no approach plan to (%.2f, %.2f)", hover.x(), hover.y());
+            break;
+          }
+          go(MissionState::kApproach, "site (%.2f, %.2f, %.2f), J = %.3f, %.2f m away",
+             target_.position_W.x(), target_.position_W.y(), target_.position_W.z(),
+             target_.cost, (hover - position_).norm());
+          entered_ = true;  // the plan is made
+        }
+        break;
+      case MissionState::kHold:
+        if (entering) {
+          cmd_.mode = VehicleCommand::Mode::kHold;
+          cmd_.hold_W = position_;
+          cmd_.yaw_rad = yaw_;
+          cmd_.plan_id = ++plan_id_;
+        }
+        if (latest_site_.found && site_safe(latest_site_))
+          go(MissionState::kSelect, "a safe site appeared");
+        else if (now_ns_ - state_since_ns_ > static_cast<TimeNs>(config_.select_wait_s * 1e9))
+          go(MissionState::kGiveUp, "no safe site after %.1f s of holding", config_.select_wait_s);
+        break;
+      case MissionState::kApproach:
+        if (leg_done()) {
+          const double h = height_above_site();
+          const Eigen::Vector3d next =
+              target_.position_W + Eigen::Vector3d(0, 0, config_.check_high_m);
+          next_check_low_ = false;
+          if (!plan_leg(next, 0.0, config_.descent_speed_mps)) {
+            go(MissionState::kGiveUp, "no descent plan");
+            break;
+          }
+          go(MissionState::kDescend, "over the site at %.2f m; descending to %.2f m", h,
+             config_.check_high_m);
+          entered_ = true;
+        }
+        break;
+      case MissionState::kDescend:
+        if (leg_done())
+          go(MissionState::kRecheck, "at %.2f m above the site: re-assessing for %.1f s",
+             height_above_site(), config_.recheck_s);
+        break;
+      case MissionState::kRecheck:
+        if (entering) {
+          cmd_.mode = VehicleCommand::Mode::kHold;
+          cmd_.hold_W = position_;
+          cmd_.plan_id = ++plan_id_;
+        }
+        if (now_ns_ - state_since_ns_ < static_cast<TimeNs>(config_.recheck_s * 1e9)) break;
+        if (!next_check_low_) {
+          next_check_low_ = true;
+          if (!plan_leg(target_.position_W + Eigen::Vector3d(0, 0, config_.check_low_m), 0.0,
+                        config_.descent_speed_mps)) {
+            go(MissionState::kGiveUp, "no descent plan");
+            break;
+          }
+          go(MissionState::kDescend, "site still safe at %.2f m; descending to %.2f m",
+             height_above_site(), config_.check_low_m);
+          entered_ = true;
+        } else {
+          if (!plan_leg(target_.position_W - Eigen::Vector3d(0, 0, config_.touchdown_overshoot_m),
+                        -config_.touchdown_speed_mps, config_.descent_speed_mps)) {
+            go(MissionState::kGiveUp, "no touchdown plan");
+            break;
+          }
+          go(MissionState::kTouchdown, "site still safe at %.2f m; touching down",
+             height_above_site());
+          entered_ = true;
+        }
+        break;
+      case MissionState::kTouchdown:
+        break;  // until the vehicle reports the ground (above)
+      case MissionState::kLanded:
+        cmd_.mode = VehicleCommand::Mode::kMotorsOff;
+        cmd_.hold_W = position_;
+        finished_ = true;
+        break;
+      case MissionState::kAbort:
+        if (entering) {
+          ++aborts_;
+          const Eigen::Vector3d up(
+              position_.x(), position_.y(),
+              std::max(position_.z(), target_.position_W.z() + config_.cruise_height_m));
+          if (!plan_leg(up, 0.0, config_.descent_speed_mps)) {
+            go(MissionState::kGiveUp, "no climb plan after the abort");
+            break;
+          }
+        }
+        if (leg_done()) {
+          if (aborts_ > config_.max_aborts)
+            go(MissionState::kGiveUp, "%d aborts", aborts_);
+          else
+            go(MissionState::kSelect, "climbed back to %.2f m after abort %d", position_.z(),
+               aborts_);
+        }
+        break;
+      case MissionState::kGiveUp:
+        if (entering) {
+          const double ground = target_.found ? target_.position_W.z() : position_.z() - 2.0;
+          const Eigen::Vector3d up(position_.x(), position_.y(),
+                                   std::max(position_.z(), ground + config_.cruise_height_m));
+          if (!plan_leg(up, 0.0, config_.descent_speed_mps)) {
+            cmd_.mode = VehicleCommand::Mode::kHold;
+            cmd_.hold_W = position_;
+          }
+        }
+        if (leg_done()) finished_ = true;  // holding at a safe height: the flight may end
+        break;
+      case MissionState::kCrashed:
+        finished_ = true;
+        break;
+    }
+    if (state_ == before && entered_) break;
+  }
+
+  auto m = command.acquire();
+  if (!m) return Status(StatusCode::kResourceExhausted, "mission: pool exhausted");
+  *m = cmd_;
+  m->finished = finished_;
+  command.publish(std::move(m));
+  return Status::ok();
+}
+
+std::string MissionStage::report_text() const {
+  std::ostringstream os;
+  char line[300];
+  std::snprintf(line, sizeof(line), "mission: %s after %d transitions, %d aborts\n",
+                outcome_of(state_), log_n_ + log_dropped_, aborts_);
+  os << line;
+  for (int i = 0; i < log_n_; ++i) {
+    const Transition& t = log_[i];
+    std::snprintf(line, sizeof(line), "  %7.2f s  %-9s -> %-9s  %s\n", t.t_s, to_string(t.from),
+                  to_string(t.to), t.reason.data());
+    os << line;
+  }
+  if (log_dropped_) os << "  (" << log_dropped_ << " later transitions not logged)\n";
+  return os.str();
+}
+
+std::string MissionStage::report_json() const {
+  std::ostringstream os;
+  os.precision(6);
+  os << "{\"outcome\": \"" << outcome_of(state_) << "\", \"state\": \"" << to_string(state_)
+     << "\", \"aborts\": [";
+  bool first = true;
+  for (int i = 0; i < log_n_; ++i) {
+    const Transition& t = log_[i];
+    if (t.to != MissionState::kAbort) continue;
+    os << (first ? "" : ", ") << "{\"t_s\": " << t.t_s << ", \"height_m\": " << t.at_W.z()
+       << ", \"reason\": ";
+    json_string(os, t.reason.data());
+    os << "}";
+    first = false;
+  }
+  os << "], \"transitions\": [";
+  for (int i = 0; i < log_n_; ++i) {
+    const Transition& t = log_[i];
+    os << (i ? ", " : "") << "{\"t_s\": " << t.t_s << ", \"from\": \"" << to_string(t.from)
+       << "\", \"to\": \"" << to_string(t.to) << "\", \"at\": [" << t.at_W.x() << ", "
+       << t.at_W.y() << ", " << t.at_W.z() << "], \"reason\": ";
+    json_string(os, t.reason.data());
+    os << "}";
+  }
+  os << "], \"transitions_not_logged\": " << log_dropped_ << ", \"site\": ";
+  if (target_.found)
+    os << "[" << target_.position_W.x() << ", " << target_.position_W.y() << ", "
+       << target_.position_W.z() << "]";
+  else
+    os << "null";
+  os << "}";
+  return os.str();
+}
+
+}  // namespace alight::stages
