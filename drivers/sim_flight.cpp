@@ -39,8 +39,7 @@ void SimFlightStage::declare(ParamTable<Config>& t) {
         "largest height spread under the footprint that the gear takes as ground", 0.0, 1.0);
   t.add("max_speed_mps", &Config::max_speed_mps, "m/s", "vehicle speed limit", 0.1, 30);
   t.add("max_tilt_deg", &Config::max_tilt_deg, "deg", "vehicle tilt limit", 1, 60);
-  t.add("gust_std_mps", &Config::gust_std_mps, "m/s", "wind gusts, std per horizontal axis", 0,
-        10);
+  t.add("gust_std_mps", &Config::gust_std_mps, "m/s", "wind gusts, std per horizontal axis", 0, 10);
   t.add("wind_mps", &Config::wind_mps, "m/s", "mean wind (direction from the seed)", 0, 20);
   t.add("seed", &Config::seed, "", "vehicle noise and wind", 0, 1e15);
   t.add("truth_plane_radius_cells", &Config::truth_plane_radius_cells, "cells",
@@ -81,8 +80,9 @@ Status SimFlightStage::configure(const Config& c) {
 Status SimFlightStage::start(engine::StartContext& sc) {
   const RigCalibration rig = sim_->calibration();
   sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
-  sc.board().put<TruthMap>(kBoardGroundTruth,
-                           simulator_truth(*sim_, static_cast<int>(config_.truth_plane_radius_cells)));
+  sc.board().put<TruthMap>(
+      kBoardGroundTruth,
+      simulator_truth(*sim_, static_cast<int>(config_.truth_plane_radius_cells)));
   frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
   return Status::ok();
 }
@@ -176,9 +176,8 @@ void SimFlightStage::check_contact(TimeNs t) {
       outcome_.touchdown_speed_mps = s.velocity.norm();
       outcome_.time_s = t_s;
       const double r = 0.5 * config_.drone_diameter_m;
-      outcome_.touchdown_verdict =
-          sim_->judge_patch(s.position.x() - r, s.position.y() - r, s.position.x() + r,
-                            s.position.y() + r);
+      outcome_.touchdown_verdict = sim_->judge_patch(s.position.x() - r, s.position.y() - r,
+                                                     s.position.x() + r, s.position.y() + r);
       end_at_ns_ = t + static_cast<TimeNs>(config_.settle_s * 1e9);
     }
     vehicle_->set_on_ground(hi);
@@ -277,8 +276,8 @@ std::string SimFlightStage::report_json() const {
      << ", \"mission_finished\": " << (o.finished ? "true" : "false");
   if (o.touched_down)
     os << ", \"touchdown\": [" << o.touchdown_W.x() << ", " << o.touchdown_W.y() << ", "
-       << o.touchdown_W.z() << "], \"touchdown_safe\": "
-       << (o.touchdown_verdict.safe ? "true" : "false")
+       << o.touchdown_W.z()
+       << "], \"touchdown_safe\": " << (o.touchdown_verdict.safe ? "true" : "false")
        << ", \"touchdown_slope_deg\": " << o.touchdown_verdict.slope_deg
        << ", \"touchdown_roughness_m\": " << o.touchdown_verdict.roughness_m
        << ", \"touchdown_classes_ok\": " << (o.touchdown_verdict.classes_ok ? "true" : "false")

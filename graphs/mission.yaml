@@ -8,8 +8,9 @@
 name: mission
 clock: realtime
 nodes:
-  - {name: driver, stage: sim_flight, rate_hz: 8, thread: driver, core: 0,
-     params: {scenario: graphs/scenarios/hall_high_density_low.yaml, camera_rate_hz: 8}}
+  # 10 Hz: a descent at 0.4 m/s moves 4 cm per map update.
+  - {name: driver, stage: sim_flight, rate_hz: 10, thread: driver, core: 0,
+     params: {scenario: graphs/scenarios/hall_high_density_low.yaml, camera_rate_hz: 10}}
   - {name: segment, stage: segment, params: {mode: model, safe_logit_bias: 1.0},
      deadline_ms: 150, on_miss: continue, core: 1}
   - {name: disparity, stage: disparity,

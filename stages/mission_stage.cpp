@@ -74,11 +74,11 @@ void MissionStage::declare(ParamTable<Config>& t) {
         0.2, 50);
   t.add("check_low_m", &Config::check_low_m, "m", "last re-assessment height above the site", 0.2,
         50);
-  t.add("recheck_s", &Config::recheck_s, "s", "hold at each checkpoint while the map sharpens",
-        0, 30);
+  t.add("recheck_s", &Config::recheck_s, "s", "hold at each checkpoint while the map sharpens", 0,
+        30);
   t.add("max_speed_mps", &Config::max_speed_mps, "m/s", "approach speed limit", 0.1, 20);
-  t.add("max_accel_mps2", &Config::max_accel_mps2, "m/s^2", "acceleration limit of every leg",
-        0.1, 20);
+  t.add("max_accel_mps2", &Config::max_accel_mps2, "m/s^2", "acceleration limit of every leg", 0.1,
+        20);
   t.add("descent_speed_mps", &Config::descent_speed_mps, "m/s", "descent speed limit", 0.05, 5);
   t.add("touchdown_speed_mps", &Config::touchdown_speed_mps, "m/s",
         "vertical speed the last leg still has at the site's height", 0.02, 2);
@@ -87,6 +87,10 @@ void MissionStage::declare(ParamTable<Config>& t) {
   t.add("select_wait_s", &Config::select_wait_s, "s",
         "hold this long for a safe site after the survey before giving up", 0, 600);
   t.add("max_aborts", &Config::max_aborts, "", "aborts before the mission gives up", 0, 100);
+  t.add("survey_min_s", &Config::survey_min_s, "s", "the survey flies at least this long", 0, 3600);
+  t.add("survey_max_s", &Config::survey_max_s, "s", "the survey flies at most this long", 1, 7200);
+  t.add("site_clearance_m", &Config::site_clearance_m, "m",
+        "a site this clear of unsafe or unknown cells (J_un) ends the survey early", 0, 10);
 }
 
 Status MissionStage::configure(const Config& c) {
@@ -125,8 +129,8 @@ bool MissionStage::plan_leg(const Eigen::Vector3d& end, double end_vz, double ma
   goal.position = end;
   goal.velocity = Eigen::Vector3d(0, 0, end_vz);
   bool met = false;
-  const Status s = kernels::plan_snap_segment(
-      start, goal, {max_speed, config_.max_accel_mps2, 0.5}, &cmd_.segment, &met);
+  const Status s = kernels::plan_snap_segment(start, goal, {max_speed, config_.max_accel_mps2, 0.5},
+                                              &cmd_.segment, &met);
   if (!s.is_ok()) return false;
   cmd_.mode = VehicleCommand::Mode::kTrajectory;
   cmd_.t0_ns = now_ns_;
@@ -179,7 +183,8 @@ Status MissionStage::process(engine::Context& ctx) {
       continue;
     }
     if (monitored && !site_safe(target_)) {
-      go(MissionState::kAbort, "site (%.2f, %.2f) no longer safe on the map during %s, %.2f m above it",
+      go(MissionState::kAbort,
+         "site (%.2f, %.2f) no longer safe on the map during %s, %.2f m above it",
          target_.position_W.x(), target_.position_W.y(), to_string(before), height_above_site());
       continue;
     }
@@ -198,7 +203,18 @@ Status MissionStage::process(engine::Context& ctx) {
           cmd_.survey_t0_ns = now_ns_;
           cmd_.plan_id = ++plan_id_;
         }
-        if (status_.survey_done) go(MissionState::kSelect, "survey flown");
+        {
+          const double t = (now_ns_ - state_since_ns_) / 1e9;
+          if (status_.survey_done) {
+            go(MissionState::kSelect, "survey flown");
+          } else if (t >= config_.survey_max_s) {
+            go(MissionState::kSelect, "survey time up (%.0f s)", config_.survey_max_s);
+          } else if (t >= config_.survey_min_s && latest_site_.found &&
+                     latest_site_.j_un_m >= config_.site_clearance_m && site_safe(latest_site_)) {
+            go(MissionState::kSelect, "a good site after %.1f s: %.2f m clear of anything unsafe",
+               t, latest_site_.j_un_m);
+          }
+        }
         break;
       case MissionState::kSelect:
         if (!latest_site_.found || !site_safe(latest_site_)) {
@@ -216,8 +232,8 @@ Status MissionStage::process(engine::Context& ctx) {
             break;
           }
           go(MissionState::kApproach, "site (%.2f, %.2f, %.2f), J = %.3f, %.2f m away",
-             target_.position_W.x(), target_.position_W.y(), target_.position_W.z(),
-             target_.cost, (hover - position_).norm());
+             target_.position_W.x(), target_.position_W.y(), target_.position_W.z(), target_.cost,
+             (hover - position_).norm());
           entered_ = true;  // the plan is made
         }
         break;
@@ -369,8 +385,8 @@ std::string MissionStage::report_json() const {
   for (int i = 0; i < log_n_; ++i) {
     const Transition& t = log_[i];
     os << (i ? ", " : "") << "{\"t_s\": " << t.t_s << ", \"from\": \"" << to_string(t.from)
-       << "\", \"to\": \"" << to_string(t.to) << "\", \"at\": [" << t.at_W.x() << ", "
-       << t.at_W.y() << ", " << t.at_W.z() << "], \"reason\": ";
+       << "\", \"to\": \"" << to_string(t.to) << "\", \"at\": [" << t.at_W.x() << ", " << t.at_W.y()
+       << ", " << t.at_W.z() << "], \"reason\": ";
     json_string(os, t.reason.data());
     os << "}";
   }

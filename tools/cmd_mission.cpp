@@ -1,8 +1,8 @@
 // alight mission SCENARIO — flies one closed-loop landing mission in the simulator
 // (graphs/mission.yaml) and judges it on the truth: outcome, touchdown point and its verdict
 // on the true surface, time to land, distance flown, aborts with their reasons, map accuracy.
-#include <csignal>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -107,8 +107,9 @@ int mission_main(int argc, char** argv) {
   opt.quiet = json;
   if (!out_dir.empty()) opt.trace_path = out_dir + "/trace.json";
   engine::Runtime runtime(*graph);
-  if (!json) std::fprintf(stderr, "alight mission: flying %s (seed %lld)...\n", scenario.c_str(),
-                          static_cast<long long>(seed));
+  if (!json)
+    std::fprintf(stderr, "alight mission: flying %s (seed %lld)...\n", scenario.c_str(),
+                 static_cast<long long>(seed));
   s = runtime.run(opt, &g_stop);
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
@@ -168,16 +169,23 @@ int mission_main(int argc, char** argv) {
       os << "null";
     os << ", \"map_updates_hz\": " << map_rate_hz << ", \"map_update_p50_ms\": " << map_p50
        << ", \"map_update_p99_ms\": " << map_p99 << ", \"deadline_misses\": " << misses
-       << ", \"stage_failures\": " << failures << ", \"allocs_in_process_after_warmup\": "
-       << allocs << ", \"digest\": \"" << std::hex << summary.digest << std::dec << "\""
-       << ",\n  \"reports\": " << (reports.empty() ? "{}" : reports) << "\n}\n";
+       << ", \"stage_failures\": " << failures << ", \"allocs_in_process_after_warmup\": " << allocs
+       << ", \"digest\": \"" << std::hex << summary.digest << std::dec << "\""
+       << ",\n  \"nodes\": {";
+    for (std::size_t i = 0; i < summary.nodes.size(); ++i) {
+      const auto& n = summary.nodes[i];
+      os << (i ? ", " : "") << "\"" << n.name << "\": {\"calls\": " << n.calls
+         << ", \"deadline_misses\": " << n.deadline_misses << ", \"failures\": " << n.failures
+         << ", \"p50_ms\": " << n.p50_ms << ", \"p99_ms\": " << n.p99_ms << "}";
+    }
+    os << "},\n  \"reports\": " << (reports.empty() ? "{}" : reports) << "\n}\n";
     std::printf("%s", os.str().c_str());
   } else {
     std::printf("outcome: %s", outcome);
     if (f.touched_down)
       std::printf(", touchdown %s at (%.2f, %.2f) m, %.3f m from the planned point, after %.1f s",
-                  touchdown_safe ? "SAFE" : "UNSAFE", f.touchdown_W.x(), f.touchdown_W.y(),
-                  error_m, f.time_s);
+                  touchdown_safe ? "SAFE" : "UNSAFE", f.touchdown_W.x(), f.touchdown_W.y(), error_m,
+                  f.time_s);
     std::printf("; %.1f m flown, %d aborts", f.distance_m, mission->aborts());
     if (scored) std::printf(", map accuracy %.2f%%", 100.0 * map_report->score().accuracy);
     std::printf("\nmap updates: %.1f Hz, p50 %.2f ms, p99 %.2f ms; %llu deadline misses\n",
@@ -192,7 +200,8 @@ int mission_main(int argc, char** argv) {
 
 }  // namespace
 
-ALIGHT_COMMAND("mission", "fly one closed-loop landing mission in the simulator, judged on the truth",
+ALIGHT_COMMAND("mission",
+               "fly one closed-loop landing mission in the simulator, judged on the truth",
                mission_main);
 
 }  // namespace alight::tools

@@ -17,11 +17,11 @@
 namespace alight {
 
 struct VehicleStatus {
-  Pose odometry;                                          // T_W_B as estimated on board
-  Eigen::Vector3d velocity_W = Eigen::Vector3d::Zero();   // estimated
-  bool survey_done = false;                               // the scripted survey is flown
-  bool on_ground = false;                                 // resting on the ground
-  bool crashed = false;                                   // touched something in flight
+  Pose odometry;                                             // T_W_B as estimated on board
+  Eigen::Vector3d velocity_W = Eigen::Vector3d::Zero();      // estimated
+  bool survey_done = false;                                  // the scripted survey is flown
+  bool on_ground = false;                                    // resting on the ground
+  bool crashed = false;                                      // touched something in flight
   Eigen::Vector3d survey_start_W = Eigen::Vector3d::Zero();  // the survey path's first point
   double survey_duration_s = 0.0;
 };

@@ -98,7 +98,7 @@ class SimFlightStage final : public engine::Stage, public engine::Reporter {
   VehicleCommand latest_;
   bool have_command_ = false;
   bool on_ground_ = true;
-  bool airborne_ = false;  // has climbed clear since the start
+  bool airborne_ = false;                                     // has climbed clear since the start
   Eigen::Vector3d odometry_error_ = Eigen::Vector3d::Zero();  // true - estimated, this frame
   TimeNs t0_ns_ = 0, period_ns_ = 0, end_at_ns_ = -1;
   std::int64_t next_ = 0;

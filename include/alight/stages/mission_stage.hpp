@@ -7,6 +7,9 @@
 //            place, so it runs on the grid's thread), site (Site, optional: assess's best)
 //   outputs  command (VehicleCommand, one per frame it handles; close the loop with a
 //            delayed edge to the vehicle)
+//   survey   the scenario's path, until it ends, or until survey_max_s, or from survey_min_s
+//            on as soon as assess's best site is safe on the map with site_clearance_m to the
+//            nearest unsafe or unknown cell (its J_un): a site good enough to go for
 //   states   takeoff → survey → select → approach → descend ⇄ recheck → touchdown → landed;
 //            from approach, descend, recheck and touchdown: abort (climb back to the cruise
 //            height over the point, then select again); select with no safe site: hold
@@ -69,6 +72,9 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
     double touchdown_speed_mps = 0.25;
     double touchdown_overshoot_m = 0.15;
     double select_wait_s = 5.0;
+    double survey_min_s = 15.0;
+    double survey_max_s = 120.0;
+    double site_clearance_m = 0.4;
     std::int64_t max_aborts = 3;
   };
   MissionStage() { update.set_needs_producer_thread(); }
