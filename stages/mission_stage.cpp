@@ -87,6 +87,11 @@ void MissionStage::declare(ParamTable<Config>& t) {
   t.add("select_wait_s", &Config::select_wait_s, "s",
         "hold this long for a safe site after the survey before giving up", 0, 600);
   t.add("max_aborts", &Config::max_aborts, "", "aborts before the mission gives up", 0, 100);
+  t.add("recheck_max_s", &Config::recheck_max_s, "s",
+        "longest hold for an uncertain patch to turn safe before aborting", 0, 600);
+  t.add("max_disparity_px", &Config::max_disparity_px, "px",
+        "the disparity search range: sets the stereo's nearest range for the low checkpoint", 1,
+        1024);
   t.add("survey_min_s", &Config::survey_min_s, "s", "the survey flies at least this long", 0, 3600);
   t.add("survey_max_s", &Config::survey_max_s, "s", "the survey flies at most this long", 1, 7200);
   t.add("site_clearance_m", &Config::site_clearance_m, "m",
@@ -102,6 +107,42 @@ Status MissionStage::configure(const Config& c) {
   return Status::ok();
 }
 
+Status MissionStage::start(engine::StartContext& sc) {
+  low_check_m_ = config_.check_low_m;
+  if (auto rig = sc.board().get<RigCalibration>(kBoardRig)) {
+    const double nearest = rig->left.fx * rig->baseline_m / config_.max_disparity_px;
+    low_check_m_ = std::max(low_check_m_, 1.5 * nearest);
+  }
+  if (!(low_check_m_ < config_.check_high_m))
+    return Status::make(StatusCode::kInvalidArgument,
+                        "the stereo's nearest range puts the low checkpoint at %.2f m, not below "
+                        "check_high_m = %.2f m: raise check_high_m",
+                        low_check_m_, config_.check_high_m);
+  return Status::ok();
+}
+
+MissionStage::PatchCheck MissionStage::check_patch(const kernels::GridMap* map,
+                                                   const kernels::LandingSite& site) const {
+  PatchCheck c;
+  if (!map || !site.found || site.patch.empty()) {
+    c.uncertain = 1;
+    return c;
+  }
+  for (std::int32_t y = site.patch.min_y; y <= site.patch.max_y; ++y)
+    for (std::int32_t x = site.patch.min_x; x <= site.patch.max_x; ++x) {
+      const bool hazard = map->terrain(x, y) == kernels::Terrain::kHazard;
+      const double p = map->probability_safe(x, y);  // NaN when unknown
+      if (map->is_safe(x, y))
+        ++c.safe;
+      else if (hazard || p < 0.5)
+        ++c.unsafe;
+      else
+        ++c.uncertain;
+      c.hazard += hazard;
+    }
+  return c;
+}
+
 void MissionStage::go(MissionState to, const char* fmt, ...) {
   if (log_n_ < static_cast<int>(log_.size())) {
     Transition& tr = log_[log_n_++];
@@ -109,6 +150,7 @@ void MissionStage::go(MissionState to, const char* fmt, ...) {
     tr.from = state_;
     tr.to = to;
     tr.at_W = position_;
+    tr.site_W = target_.position_W;
     va_list args;
     va_start(args, fmt);
     std::vsnprintf(tr.reason.data(), tr.reason.size(), fmt, args);
@@ -182,10 +224,19 @@ Status MissionStage::process(engine::Context& ctx) {
       go(MissionState::kLanded, "on the ground, %.3f m from the site's centre", err);
       continue;
     }
-    if (monitored && !site_safe(target_)) {
+    const PatchCheck patch = monitored ? check_patch(map, target_) : PatchCheck{};
+    if (monitored && patch.unsafe > 0) {
       go(MissionState::kAbort,
-         "site (%.2f, %.2f) no longer safe on the map during %s, %.2f m above it",
-         target_.position_W.x(), target_.position_W.y(), to_string(before), height_above_site());
+         "%d cells of the site (%.2f, %.2f) turned unsafe (%d terrain hazards) during %s, "
+         "%.2f m above it",
+         patch.unsafe, target_.position_W.x(), target_.position_W.y(), patch.hazard,
+         to_string(before), height_above_site());
+      continue;
+    }
+    if (state_ == MissionState::kDescend && patch.uncertain > 0) {
+      at_checkpoint_ = false;
+      go(MissionState::kRecheck, "%d cells of the site uncertain at %.2f m: holding",
+         patch.uncertain, height_above_site());
       continue;
     }
     switch (state_) {
@@ -252,51 +303,59 @@ Status MissionStage::process(engine::Context& ctx) {
       case MissionState::kApproach:
         if (leg_done()) {
           const double h = height_above_site();
-          const Eigen::Vector3d next =
-              target_.position_W + Eigen::Vector3d(0, 0, config_.check_high_m);
-          next_check_low_ = false;
-          if (!plan_leg(next, 0.0, config_.descent_speed_mps)) {
+          checkpoint_ = 0;
+          if (!plan_leg(target_.position_W + Eigen::Vector3d(0, 0, checkpoint_height(0)), 0.0,
+                        config_.descent_speed_mps)) {
             go(MissionState::kGiveUp, "no descent plan");
             break;
           }
           go(MissionState::kDescend, "over the site at %.2f m; descending to %.2f m", h,
-             config_.check_high_m);
+             checkpoint_height(0));
           entered_ = true;
         }
         break;
       case MissionState::kDescend:
-        if (leg_done())
+        if (leg_done()) {
+          at_checkpoint_ = true;
           go(MissionState::kRecheck, "at %.2f m above the site: re-assessing for %.1f s",
              height_above_site(), config_.recheck_s);
+        }
         break;
-      case MissionState::kRecheck:
+      case MissionState::kRecheck: {
         if (entering) {
           cmd_.mode = VehicleCommand::Mode::kHold;
           cmd_.hold_W = position_;
           cmd_.plan_id = ++plan_id_;
         }
-        if (now_ns_ - state_since_ns_ < static_cast<TimeNs>(config_.recheck_s * 1e9)) break;
-        if (!next_check_low_) {
-          next_check_low_ = true;
-          if (!plan_leg(target_.position_W + Eigen::Vector3d(0, 0, config_.check_low_m), 0.0,
+        const double held_s = (now_ns_ - state_since_ns_) / 1e9;
+        if (held_s < config_.recheck_s) break;
+        if (patch.uncertain > 0) {
+          if (held_s > config_.recheck_max_s)
+            go(MissionState::kAbort, "%d cells of the site still uncertain after %.1f s at %.2f m",
+               patch.uncertain, held_s, height_above_site());
+          break;
+        }
+        if (at_checkpoint_) ++checkpoint_;
+        if (checkpoint_ < 2) {
+          const double h = checkpoint_height(checkpoint_);
+          if (!plan_leg(target_.position_W + Eigen::Vector3d(0, 0, h), 0.0,
                         config_.descent_speed_mps)) {
             go(MissionState::kGiveUp, "no descent plan");
             break;
           }
-          go(MissionState::kDescend, "site still safe at %.2f m; descending to %.2f m",
-             height_above_site(), config_.check_low_m);
-          entered_ = true;
+          go(MissionState::kDescend, "site safe at %.2f m; descending to %.2f m",
+             height_above_site(), h);
         } else {
           if (!plan_leg(target_.position_W - Eigen::Vector3d(0, 0, config_.touchdown_overshoot_m),
                         -config_.touchdown_speed_mps, config_.descent_speed_mps)) {
             go(MissionState::kGiveUp, "no touchdown plan");
             break;
           }
-          go(MissionState::kTouchdown, "site still safe at %.2f m; touching down",
-             height_above_site());
-          entered_ = true;
+          go(MissionState::kTouchdown, "site safe at %.2f m; touching down", height_above_site());
         }
+        entered_ = true;
         break;
+      }
       case MissionState::kTouchdown:
         break;  // until the vehicle reports the ground (above)
       case MissionState::kLanded:
@@ -376,7 +435,7 @@ std::string MissionStage::report_json() const {
     const Transition& t = log_[i];
     if (t.to != MissionState::kAbort) continue;
     os << (first ? "" : ", ") << "{\"t_s\": " << t.t_s << ", \"height_m\": " << t.at_W.z()
-       << ", \"reason\": ";
+       << ", \"site\": [" << t.site_W.x() << ", " << t.site_W.y() << "], \"reason\": ";
     json_string(os, t.reason.data());
     os << "}";
     first = false;

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "alight/drivers/driver_stages.hpp"
@@ -15,6 +16,7 @@
 #include "alight/stages/builtin.hpp"
 #include "alight/stages/map_stages.hpp"
 #include "alight/stages/mission_stage.hpp"
+#include "alight/vision/map_image.hpp"
 #include "cli.hpp"
 #include "command.hpp"
 #include "run_hooks.hpp"
@@ -143,6 +145,25 @@ int mission_main(int argc, char** argv) {
   const double map_rate_hz = f.time_s > 0 ? grid_calls / std::max(f.time_s, 1e-9) : 0.0;
   const bool scored = map_report && map_report->scored();
 
+  // The map picture again, with the mission drawn on it: the final site, the flown path, the
+  // abandoned sites and the touchdown (green safe, red unsafe).
+  std::vector<Eigen::Vector2d> aborted;
+  for (int i = 0; i < mission->transitions(); ++i)
+    if (mission->transition(i).to == stages::MissionState::kAbort)
+      aborted.push_back(mission->transition(i).site_W.head<2>());
+  if (!out_dir.empty() && map_report && map_report->map()) {
+    vision::MapImageOptions o;
+    o.scale = map_report->scale();
+    o.site = &mission->target();
+    o.path_W = &map_report->path();
+    o.aborted_W = &aborted;
+    o.touchdown_W = f.touched_down ? &f.touchdown_W : nullptr;
+    o.touchdown_safe = touchdown_safe;
+    const cv::Mat img = vision::render_map_image(*map_report->map(), o);
+    const std::string png = out_dir + "/map.png";
+    if (!img.empty() && !cv::imwrite(png, img))
+      std::fprintf(stderr, "alight mission: %s: cannot write\n", png.c_str());
+  }
   const std::string reports = collect_run_reports(*graph, json);
   if (json) {
     std::ostringstream os;

@@ -62,6 +62,16 @@ cv::Mat render_map_image(const GridMap& grid, const MapImageOptions& o) {
     cv::line(img, d - cv::Point(arm, 0), d + cv::Point(arm, 0), cv::Scalar(255, 255, 255), 1);
     cv::line(img, d - cv::Point(0, arm), d + cv::Point(0, arm), cv::Scalar(255, 255, 255), 1);
   }
+  if (o.aborted_W)
+    for (const Eigen::Vector2d& a : *o.aborted_W) {
+      const cv::Point c = to_px(a.x(), a.y());
+      const int arm = std::max(4, 2 * scale);
+      cv::line(img, c - cv::Point(arm, arm), c + cv::Point(arm, arm), cv::Scalar(0, 128, 255), 2);
+      cv::line(img, c - cv::Point(arm, -arm), c + cv::Point(arm, -arm), cv::Scalar(0, 128, 255), 2);
+    }
+  if (o.touchdown_W)
+    cv::circle(img, to_px(o.touchdown_W->x(), o.touchdown_W->y()), std::max(5, 3 * scale),
+               o.touchdown_safe ? cv::Scalar(0, 200, 0) : cv::Scalar(0, 0, 255), 2, cv::LINE_AA);
   return img;
 }
 

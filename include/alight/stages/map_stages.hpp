@@ -137,6 +137,10 @@ class MapReportStage final : public engine::Stage, public engine::Reporter {
   engine::Input<Site> site{this, "site", engine::PortRequirement::kOptional};
 
   bool scored() const { return scored_; }
+  // The map and the drone's path, for tools that redraw the picture after the run.
+  const kernels::GridMap* map() const { return map_; }
+  const std::vector<Eigen::Vector2d>& path() const { return path_; }
+  int scale() const { return static_cast<int>(config_.scale); }
   const kernels::MapScore& score() const { return score_; }
   std::int64_t false_safe_in_patch() const { return false_safe_in_patch_; }
   std::int64_t unsafe_patches_judged_whole() const { return unsafe_patches_; }

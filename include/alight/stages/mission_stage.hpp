@@ -15,12 +15,17 @@
 //            height over the point, then select again); select with no safe site: hold
 //            (select_wait_s) then give_up (climb to cruise height and hold: the flight ends);
 //            after max_aborts aborts: give_up; a crash reported by the vehicle: crashed
-//   checks   the chosen patch must stay safe on the map (site_still_safe: every cell p ≥ 0.95
-//            and flat) at every frame from the approach down to the last checkpoint, and
-//            after a hold of recheck_s at each checkpoint height (check_high_m, check_low_m
-//            above the site) while the map sharpens; a failed check aborts. Below check_low_m
-//            the mission is committed: the stereo's nearest range leaves the site unseen
-//            there. The ground reported under the vehicle in any airborne state is landed.
+//   checks   every frame from the approach down to the last checkpoint, each cell of the
+//            chosen patch is safe (p ≥ 0.95 and flat), unsafe (terrain hazard, or p < 0.5:
+//            evidence of danger, whatever else says) or uncertain (neither). One unsafe cell
+//            aborts at once. Uncertain is not unsafe, and not safe either: the descent stops
+//            and holds (recheck) until the patch is all safe again, and aborts if it is not
+//            within recheck_max_s. At each checkpoint (check_high_m, then the low one) it
+//            holds at least recheck_s while the map sharpens. The low checkpoint is
+//            check_low_m, or 1.5 times the stereo's nearest range (f·B / max_disparity_px,
+//            from the rig) when that is higher: nearer, the matcher cannot see the ground
+//            right. Below it the mission is committed (the site is out of the stereo's range).
+//            The ground reported under the vehicle in any airborne state is landed.
 //   plans    one fixed-size min-snap segment per leg (kernels::plan_snap_segment), from the
 //            vehicle's estimated state; the approach flies at max(current height, site +
 //            cruise_height_m); the last leg ends touchdown_overshoot_m below the site, still
@@ -76,10 +81,13 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
     double survey_max_s = 120.0;
     double site_clearance_m = 0.4;
     std::int64_t max_aborts = 3;
+    double recheck_max_s = 4.0;
+    double max_disparity_px = 64.0;  // the disparity stage's search range (num_disparities)
   };
   MissionStage() { update.set_needs_producer_thread(); }
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
+  Status start(engine::StartContext& sc) override;
   Status process(engine::Context& ctx) override;
 
   std::string report_text() const override;
@@ -93,12 +101,15 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   struct Transition {
     double t_s = 0.0;
     MissionState from = MissionState::kTakeoff, to = MissionState::kTakeoff;
-    Eigen::Vector3d at_W = Eigen::Vector3d::Zero();
+    Eigen::Vector3d at_W = Eigen::Vector3d::Zero();    // the vehicle
+    Eigen::Vector3d site_W = Eigen::Vector3d::Zero();  // the target site then
     std::array<char, 120> reason{};
   };
   MissionState state() const { return state_; }
   int aborts() const { return aborts_; }
   const kernels::LandingSite& target() const { return target_; }
+  int transitions() const { return log_n_; }
+  const Transition& transition(int i) const { return log_[i]; }
 
  private:
   void go(MissionState to, const char* fmt, ...) __attribute__((format(printf, 3, 4)));
@@ -118,7 +129,16 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   kernels::LandingSite latest_site_, target_;
   VehicleCommand cmd_;
   std::uint32_t plan_id_ = 0;
-  bool next_check_low_ = false;  // the recheck hold at check_high_m done
+  // The patch's cells, by verdict (see "checks").
+  struct PatchCheck {
+    int safe = 0, unsafe = 0, uncertain = 0, hazard = 0;
+  };
+  PatchCheck check_patch(const kernels::GridMap* map, const kernels::LandingSite& s) const;
+  double checkpoint_height(int k) const { return k == 0 ? config_.check_high_m : low_check_m_; }
+
+  int checkpoint_ = 0;          // the checkpoint the descent goes to: 0 high, 1 low, 2 ground
+  bool at_checkpoint_ = false;  // the current recheck holds at checkpoint_ (not mid-leg)
+  double low_check_m_ = 0.7;
   int aborts_ = 0;
   bool finished_ = false;
   std::array<Transition, 64> log_{};

@@ -15,8 +15,11 @@ namespace alight::vision {
 struct MapImageOptions {
   int scale = 4;  // pixels per cell
   const kernels::LandingSite* site = nullptr;
-  const std::vector<Eigen::Vector2d>* path_W = nullptr;  // drone positions, metres
-  const Eigen::Vector3d* drone_W = nullptr;              // drawn as a cross
+  const std::vector<Eigen::Vector2d>* path_W = nullptr;     // drone positions, metres
+  const Eigen::Vector3d* drone_W = nullptr;                 // drawn as a cross
+  const std::vector<Eigen::Vector2d>* aborted_W = nullptr;  // abandoned sites: orange X
+  const Eigen::Vector3d* touchdown_W = nullptr;             // a ring: green (safe) or red (unsafe)
+  bool touchdown_safe = true;
 };
 
 // Renders the allocated extent of the grid. Returns an empty Mat for an empty grid or an
