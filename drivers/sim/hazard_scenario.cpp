@@ -6,11 +6,15 @@
 //
 // Every element is explicit (no generators), so that hazard_families() can say which family
 // each one belongs to, and so that keep_flight_clear's removals, if any, map back to them.
+//
+// HazardOptions add people who walk and an intruder to a seed's world after it is drawn and
+// its flight fitted, from streams of their own: the plain seed's world stays byte for byte.
 #include <algorithm>
 #include <cmath>
 
 #include "alight/drivers/scenario.hpp"
 #include "noise.hpp"
+#include "world.hpp"
 
 namespace alight::drivers {
 namespace {
@@ -409,8 +413,123 @@ HazardFamilies count_families(const Draft& d, const FlightFit& fit) {
   return f;
 }
 
+// A walker's corridor (the segment from -> to swept by its radius plus `margin_m`) against the
+// static world: false where it meets an obstacle or water; *top gets the highest vertex under
+// the walker's own footprint along it.
+bool corridor_clear(const sim::World& w, const std::array<double, 2>& from,
+                    const std::array<double, 2>& to, double radius_m, double margin_m,
+                    double* top) {
+  const double cell = w.cell_m(), reach = radius_m + margin_m;
+  const double dx = to[0] - from[0], dy = to[1] - from[1];
+  const double len2 = std::max(1e-12, dx * dx + dy * dy);
+  const int i0 =
+      std::max(0, static_cast<int>(std::floor((std::min(from[0], to[0]) - reach - w.x0()) / cell)));
+  const int i1 = std::min(
+      w.nx() - 1, static_cast<int>(std::ceil((std::max(from[0], to[0]) + reach - w.x0()) / cell)));
+  const int j0 =
+      std::max(0, static_cast<int>(std::floor((std::min(from[1], to[1]) - reach - w.y0()) / cell)));
+  const int j1 = std::min(
+      w.ny() - 1, static_cast<int>(std::ceil((std::max(from[1], to[1]) + reach - w.y0()) / cell)));
+  *top = -1e30;
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      const double px = w.x0() + i * cell - from[0], py = w.y0() + j * cell - from[1];
+      const double u = std::clamp((px * dx + py * dy) / len2, 0.0, 1.0);
+      const double ex = px - u * dx, ey = py - u * dy, e2 = ex * ex + ey * ey;
+      if (e2 > reach * reach) continue;
+      if (w.obstacle(i, j) || w.cls(i, j) == SemanticClass::kWater) return false;
+      if (e2 <= radius_m * radius_m) *top = std::max(*top, static_cast<double>(w.height(i, j)));
+    }
+  return true;
+}
+
+// 1 to 3 people who walk straight across the flight area, 3-10 m back and forth, on ground
+// clear of obstacles (steps and ramps are ground: they walk over them), away from the
+// take-off point; the flight is raised over each as keep_flight_clear raises it over a
+// static person: it must clear a wall as high as the walker's top anywhere on its way.
+int add_walkers(std::uint64_t seed, Scenario* s) {
+  sim::World w;
+  if (!w.build(*s, /*colours=*/false).is_ok()) return 0;
+  sim::Rng rng(sim::mix64(seed * 0xbf58476d1ce4e5b9ULL + 0x3a1c3eULL));
+  const std::vector<Eigen::Vector3d> flight = sim::path_polyline(s->path);
+  if (flight.size() < 2) return 0;
+  std::vector<double> arc(flight.size(), 0.0);
+  for (std::size_t k = 1; k < flight.size(); ++k)
+    arc[k] = arc[k - 1] + (flight[k] - flight[k - 1]).head<2>().norm();
+  auto on_flight = [&](double at) {
+    std::size_t k = 1;
+    while (k + 1 < flight.size() && arc[k] < at) ++k;
+    const double len = std::max(1e-12, arc[k] - arc[k - 1]);
+    const double u = std::clamp((at - arc[k - 1]) / len, 0.0, 1.0);
+    const Eigen::Vector3d p = flight[k - 1] + u * (flight[k] - flight[k - 1]);
+    return std::array<double, 2>{p.x(), p.y()};
+  };
+  const Eigen::Vector3d takeoff = flight.front();
+  const int wanted = 1 + static_cast<int>(rng.below(3));
+  int added = 0;
+  for (int k = 0; k < wanted; ++k) {
+    for (int tries = 0; tries < 40; ++tries) {
+      Walker p;
+      p.radius_m = rng.uniform(0.22, 0.28);
+      p.height_m = rng.uniform(1.6, 1.9);
+      p.speed_mps = rng.uniform(0.8, 1.5);
+      p.start_s = rng.uniform(0.0, 5.0);
+      const std::array<double, 2> c = on_flight(rng.uniform(0.0, arc.back()));
+      const double a = rng.uniform(0.0, kPi), half = rng.uniform(2.0, 5.0);
+      // The way c + u (cos a, sin a), u in [-half, half], cut to the world less the edge
+      // margin; at least 3 m of it must be left.
+      const double lo = kEdgeMarginM + p.radius_m, dir[2] = {std::cos(a), std::sin(a)};
+      double u0 = -half, u1 = half;
+      for (int axis = 0; axis < 2; ++axis) {
+        const double hi = s->world.size_m[axis] - lo;
+        if (c[axis] < lo || c[axis] > hi) u1 = u0 - 1.0;  // the flight leaves the area here
+        if (std::abs(dir[axis]) < 1e-9) continue;
+        double ua = (lo - c[axis]) / dir[axis], ub = (hi - c[axis]) / dir[axis];
+        if (ua > ub) std::swap(ua, ub);
+        u0 = std::max(u0, ua);
+        u1 = std::min(u1, ub);
+      }
+      if (u1 - u0 < 3.0) continue;
+      const std::array<double, 2> from{c[0] + u0 * dir[0], c[1] + u0 * dir[1]};
+      const std::array<double, 2> to{c[0] + u1 * dir[0], c[1] + u1 * dir[1]};
+      // Not across the take-off point: the vehicle waits there on the ground.
+      {
+        const double dx = to[0] - from[0], dy = to[1] - from[1];
+        const double px = takeoff.x() - from[0], py = takeoff.y() - from[1];
+        const double u = std::clamp((px * dx + py * dy) / (dx * dx + dy * dy), 0.0, 1.0);
+        if (std::hypot(px - u * dx, py - u * dy) < 1.5 + p.radius_m) continue;
+      }
+      double top = 0.0;
+      if (!corridor_clear(w, from, to, p.radius_m, 0.15, &top)) continue;
+      p.start = from;
+      p.path = {to};
+      // The walker's sweep as a wall whose top is at least the walker's anywhere on it (a
+      // wall stands on the height under its midpoint; the walker on the height under it).
+      Scenario probe = *s;
+      Obstacle sweep;
+      sweep.type = ObstacleType::kWall;
+      sweep.cls = SemanticClass::kPeopleAnimals;
+      sweep.from = from;
+      sweep.to = to;
+      sweep.thickness_m = 2.0 * p.radius_m;
+      const double mid = w.height_bilinear(0.5 * (from[0] + to[0]), 0.5 * (from[1] + to[1]));
+      sweep.height_m = p.height_m + std::max(0.0, top - mid) + 0.005;
+      probe.obstacles.push_back(sweep);
+      FlightFit fit;
+      if (!keep_flight_clear(&probe, &fit).is_ok() || !fit.removed_obstacles.empty() ||
+          !fit.removed_ramps.empty())
+        continue;  // the cap does not let the flight clear this one
+      s->path = probe.path;
+      s->walkers.push_back(p);
+      ++added;
+      break;
+    }
+  }
+  return added;
+}
+
 // hazard_scenario and hazard_families from one draw.
-Scenario fitted(std::uint64_t seed, HazardFamilies* families) {
+Scenario fitted(std::uint64_t seed, HazardFamilies* families, const HazardOptions& options) {
   Draft d = draw(seed);
   Scenario s = d.s;
   FlightFit fit;
@@ -419,6 +538,15 @@ Scenario fitted(std::uint64_t seed, HazardFamilies* families) {
   // clearance tests say so.
   (void)keep_flight_clear(&s, &fit);
   if (families) *families = count_families(d, fit);
+  if (options.walkers) {
+    const int n = add_walkers(seed, &s);
+    if (families) families->walkers = n;
+    s.name += "_walk";
+  }
+  if (options.intruder) {
+    s.intruder = Intruder{};
+    s.name += "_intruder";
+  }
   return s;
 }
 
@@ -438,13 +566,14 @@ int HazardFamilies::distinct() const {
   return n;
 }
 
-Scenario hazard_scenario(std::uint64_t seed, HazardFamilies* families) {
-  return fitted(seed, families);
+Scenario hazard_scenario(std::uint64_t seed, HazardFamilies* families,
+                         const HazardOptions& options) {
+  return fitted(seed, families, options);
 }
 
-HazardFamilies hazard_families(std::uint64_t seed) {
+HazardFamilies hazard_families(std::uint64_t seed, const HazardOptions& options) {
   HazardFamilies f;
-  (void)fitted(seed, &f);
+  (void)fitted(seed, &f, options);
   return f;
 }
 

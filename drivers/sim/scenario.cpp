@@ -152,10 +152,11 @@ Status Parser::parse_obstacle(const YAML::Node& n, const std::string& p, Obstacl
 }
 
 Status Parser::parse(const YAML::Node& root, Scenario* s) {
-  ALIGHT_RETURN_IF_ERROR(known_keys(
-      root, "",
-      {"name", "description", "seed", "random", "hazard", "world", "lighting", "regions", "ramps",
-       "rough", "pits", "obstacles", "generate", "rig", "path", "odometry", "render"}));
+  ALIGHT_RETURN_IF_ERROR(
+      known_keys(root, "",
+                 {"name", "description", "seed", "random", "hazard", "world", "lighting", "regions",
+                  "ramps", "rough", "pits", "obstacles", "generate", "walkers", "intruder", "rig",
+                  "path", "odometry", "render"}));
   if (root["random"] && root["hazard"])
     return error(root["hazard"], "hazard", "give random or hazard, not both");
   // A generated world to start from; the keys below override parts of it.
@@ -163,10 +164,16 @@ Status Parser::parse(const YAML::Node& root, Scenario* s) {
     const YAML::Node r = root[key];
     if (!r) continue;
     const std::string p = std::string(key) + ".";
-    ALIGHT_RETURN_IF_ERROR(known_keys(r, p, {"seed"}));
+    const bool hazard = key[0] == 'h';
+    if (hazard)
+      ALIGHT_RETURN_IF_ERROR(known_keys(r, p, {"seed", "walkers"}));
+    else
+      ALIGHT_RETURN_IF_ERROR(known_keys(r, p, {"seed"}));
     std::uint64_t seed = 1;
     ALIGHT_RETURN_IF_ERROR(get(r, "seed", p, &seed));
-    *s = key[0] == 'r' ? random_scenario(seed) : hazard_scenario(seed);
+    HazardOptions options;
+    if (hazard) ALIGHT_RETURN_IF_ERROR(get(r, "walkers", p, &options.walkers));
+    *s = hazard ? hazard_scenario(seed, nullptr, options) : random_scenario(seed);
   }
   ALIGHT_RETURN_IF_ERROR(get(root, "name", "", &s->name));
   ALIGHT_RETURN_IF_ERROR(get(root, "seed", "", &s->seed));
@@ -313,6 +320,60 @@ Status Parser::parse(const YAML::Node& root, Scenario* s) {
     s->generators.push_back(g);
     return Status::ok();
   }));
+  ALIGHT_RETURN_IF_ERROR(each("walkers", [&](const YAML::Node& n, const std::string& p) {
+    Walker w;
+    ALIGHT_RETURN_IF_ERROR(
+        known_keys(n, p, {"radius_m", "height_m", "start", "path", "speed_mps", "start_s"}));
+    if (!n["start"]) return error(n, p + "start", "missing (where the walker stands at first)");
+    ALIGHT_RETURN_IF_ERROR(get(n, "radius_m", p, &w.radius_m));
+    ALIGHT_RETURN_IF_ERROR(get(n, "height_m", p, &w.height_m));
+    ALIGHT_RETURN_IF_ERROR(get_array(n, "start", p, &w.start));
+    ALIGHT_RETURN_IF_ERROR(get(n, "speed_mps", p, &w.speed_mps));
+    ALIGHT_RETURN_IF_ERROR(get(n, "start_s", p, &w.start_s));
+    if (const YAML::Node pts = n["path"]) {
+      if (!pts.IsSequence()) return error(pts, p + "path", "expected a list of [x, y]");
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        const std::string q = p + "path[" + std::to_string(i) + "]";
+        if (!pts[i].IsSequence() || pts[i].size() != 2) return error(pts[i], q, "expected [x, y]");
+        YAML::Node holder;
+        holder["p"] = pts[i];
+        std::array<double, 2> xy{};
+        if (!get_array(holder, "p", q, &xy)) return error(pts[i], q, "expected [x, y]");
+        w.path.push_back(xy);
+      }
+    }
+    if (!(w.radius_m > 0 && w.radius_m <= 5))
+      return error(n["radius_m"], p + "radius_m", "must be in (0, 5]");
+    if (!(w.height_m > 0 && w.height_m <= 10))
+      return error(n["height_m"], p + "height_m", "must be in (0, 10]");
+    if (!(w.speed_mps > 0 && w.speed_mps <= 20))
+      return error(n["speed_mps"], p + "speed_mps", "must be in (0, 20]");
+    if (!(w.start_s >= 0)) return error(n["start_s"], p + "start_s", "must be >= 0");
+    s->walkers.push_back(w);
+    return Status::ok();
+  }));
+  if (const YAML::Node n = root["intruder"]) {
+    const std::string p = "intruder.";
+    Intruder in;
+    ALIGHT_RETURN_IF_ERROR(known_keys(
+        n, p, {"radius_m", "height_m", "speed_mps", "start_offset_m", "trigger_height_m"}));
+    ALIGHT_RETURN_IF_ERROR(get(n, "radius_m", p, &in.radius_m));
+    ALIGHT_RETURN_IF_ERROR(get(n, "height_m", p, &in.height_m));
+    ALIGHT_RETURN_IF_ERROR(get(n, "speed_mps", p, &in.speed_mps));
+    ALIGHT_RETURN_IF_ERROR(get(n, "start_offset_m", p, &in.start_offset_m));
+    ALIGHT_RETURN_IF_ERROR(get(n, "trigger_height_m", p, &in.trigger_height_m));
+    if (!(in.radius_m > 0 && in.radius_m <= 5))
+      return error(n["radius_m"], p + "radius_m", "must be in (0, 5]");
+    if (!(in.height_m > 0 && in.height_m <= 10))
+      return error(n["height_m"], p + "height_m", "must be in (0, 10]");
+    if (!(in.speed_mps > 0 && in.speed_mps <= 20))
+      return error(n["speed_mps"], p + "speed_mps", "must be in (0, 20]");
+    if (!(in.start_offset_m >= 0 && in.start_offset_m <= 100))
+      return error(n["start_offset_m"], p + "start_offset_m", "must be in [0, 100]");
+    if (!(in.trigger_height_m > 0 && in.trigger_height_m <= 100))
+      return error(n["trigger_height_m"], p + "trigger_height_m", "must be in (0, 100]");
+    s->intruder = in;
+  }
   if (const YAML::Node r = root["rig"]) {
     const std::string p = "rig.";
     ALIGHT_RETURN_IF_ERROR(
@@ -482,10 +543,26 @@ Status scenario_from_argument(const std::string& arg, Scenario* out) {
   const bool digits_only = *digits >= '0' && *digits <= '9';
   errno = 0;
   const unsigned long long seed = std::strtoull(digits, &end, 10);
-  if (!digits_only || end == digits || *end != '\0' || errno == ERANGE)
-    return Status::make(StatusCode::kInvalidArgument, "'%s': expected %s:SEED", arg.c_str(),
-                        hazard ? "hazard" : "random");
-  *out = hazard ? hazard_scenario(seed) : random_scenario(seed);
+  bool ok = digits_only && end != digits && errno != ERANGE;
+  // hazard:SEED, then +walk and +intruder, each at most once, in either order.
+  HazardOptions options;
+  std::string rest = ok ? std::string(end) : std::string();
+  while (ok && hazard && !rest.empty()) {
+    if (rest.rfind("+walk", 0) == 0 && !options.walkers) {
+      options.walkers = true;
+      rest.erase(0, 5);
+    } else if (rest.rfind("+intruder", 0) == 0 && !options.intruder) {
+      options.intruder = true;
+      rest.erase(0, 9);
+    } else {
+      ok = false;
+    }
+  }
+  if (!ok || !rest.empty())
+    return Status::make(
+        StatusCode::kInvalidArgument, "'%s': expected %s", arg.c_str(),
+        hazard ? "hazard:SEED, hazard:SEED+walk or hazard:SEED+intruder" : "random:SEED");
+  *out = hazard ? hazard_scenario(seed, nullptr, options) : random_scenario(seed);
   return Status::ok();
 }
 

@@ -198,8 +198,200 @@ Status Simulator::create(const Scenario& scenario, std::unique_ptr<Simulator>* o
   };
   rays(sim->calib_.left, &sim->rays_left_);
   rays(sim->calib_.rgb, &sim->rays_rgb_);
+  ALIGHT_RETURN_IF_ERROR(sim->add_walkers());
   *out = std::move(sim);
   return Status::ok();
+}
+
+// ---- Walkers ----
+
+Status Simulator::add_walkers() {
+  const Scenario& s = scenario_;
+  std::vector<Walker> all = s.walkers;
+  if (s.intruder) {
+    Walker w;
+    w.radius_m = s.intruder->radius_m;
+    w.height_m = s.intruder->height_m;
+    w.speed_mps = s.intruder->speed_mps;
+    all.push_back(w);
+  }
+  // Off the map by more than any walker's footprint (radius_m <= 5 m, below).
+  park_ = Eigen::Vector2d(s.world.origin_m[0] - 50.0, s.world.origin_m[1] - 50.0);
+  for (std::size_t k = 0; k < all.size(); ++k) {
+    const Walker& w = all[k];
+    bool finite = std::isfinite(w.start[0]) && std::isfinite(w.start[1]);
+    for (const auto& p : w.path) finite &= std::isfinite(p[0]) && std::isfinite(p[1]);
+    if (!finite || !(w.radius_m > 0 && w.radius_m <= 5) || !(w.height_m > 0 && w.height_m <= 10) ||
+        !(w.speed_mps > 0 && w.speed_mps <= 20) || !(w.start_s >= 0) ||
+        (s.intruder && !(s.intruder->start_offset_m >= 0)))
+      return Status::make(StatusCode::kOutOfRange,
+                          "walkers[%zu]: need finite points, radius_m in (0, 5], height_m in "
+                          "(0, 10], speed_mps in (0, 20], start_s >= 0",
+                          k);
+    if (world_->add_walker(w.radius_m, w.height_m) != static_cast<int>(k))
+      return Status(StatusCode::kResourceExhausted, "walkers: more than 65000 objects");
+    WalkerScript script;
+    script.spec = w;
+    script.parked = s.intruder && k + 1 == all.size();
+    walkers_.push_back(script);
+  }
+  if (s.intruder) intruder_ = all.size() - 1;
+  set_time(frame_stamps_ns_.front());
+  return Status::ok();
+}
+
+namespace {
+
+// Where a walk back and forth along the polyline start, path... puts a walker `walked_m`
+// metres after it set off.
+Eigen::Vector2d along_path(const Walker& w, double walked_m) {
+  const Eigen::Vector2d start(w.start[0], w.start[1]);
+  if (w.path.empty() || !(walked_m > 0)) return start;
+  double total = 0.0;
+  Eigen::Vector2d prev = start;
+  for (const auto& p : w.path) {
+    const Eigen::Vector2d q(p[0], p[1]);
+    total += (q - prev).norm();
+    prev = q;
+  }
+  if (!(total > 0)) return start;
+  double s = std::fmod(walked_m, 2.0 * total);  // exact: a pure function of the time
+  if (s > total) s = 2.0 * total - s;           // on the way back
+  prev = start;
+  for (const auto& p : w.path) {
+    const Eigen::Vector2d q(p[0], p[1]);
+    const double len = (q - prev).norm();
+    if (s <= len && len > 0) return prev + (q - prev) * (s / len);
+    s -= len;
+    prev = q;
+  }
+  return prev;
+}
+
+}  // namespace
+
+Eigen::Vector2d Simulator::script_position(const WalkerScript& w, TimeNs t, bool* visible) const {
+  *visible = true;
+  // The last leg sent that has begun by t.
+  for (auto it = w.legs.rbegin(); it != w.legs.rend(); ++it) {
+    if (t < it->t_start) continue;
+    const Eigen::Vector2d d = it->to - it->from;
+    const double len = d.norm();
+    const double walked = w.spec.speed_mps * static_cast<double>(t - it->t_start) * 1e-9;
+    return walked >= len ? it->to : Eigen::Vector2d(it->from + d * (walked / len));
+  }
+  if (w.parked) {
+    *visible = false;
+    return park_;
+  }
+  const double t_s = static_cast<double>(t - frame_stamps_ns_.front()) * 1e-9;
+  return along_path(w.spec, w.spec.speed_mps * (t_s - w.spec.start_s));
+}
+
+void Simulator::set_time(TimeNs t) {
+  for (std::size_t k = 0; k < walkers_.size(); ++k) {
+    WalkerScript& w = walkers_[k];
+    bool visible = false;
+    const Eigen::Vector2d p = script_position(w, t, &visible);
+    if (w.placed && p == w.at && visible == w.visible) continue;  // standing still: no work
+    w.at = p;
+    w.visible = visible;
+    w.placed = true;
+    world_->place_walker(static_cast<int>(k), p.x(), p.y());
+  }
+}
+
+// The intruder's way onto (x, y): offset_m long, from the side of the world's centre first,
+// then turning by 45° steps either way, the first that starts on the map and keeps the
+// walker's footprint off static obstacles all the way; else the first that starts on the map;
+// else the first, clamped onto the map.
+Eigen::Vector2d Simulator::intruder_entry(const Walker& spec, double offset_m, double x,
+                                          double y) const {
+  const sim::World& w = *world_;
+  const double cell = w.cell_m(), r = spec.radius_m;
+  const double lo_x = w.x0() + r + cell, hi_x = w.x0() + (w.nx() - 1) * cell - r - cell;
+  const double lo_y = w.y0() + r + cell, hi_y = w.y0() + (w.ny() - 1) * cell - r - cell;
+  const double cx = w.x0() + 0.5 * (w.nx() - 1) * cell, cy = w.y0() + 0.5 * (w.ny() - 1) * cell;
+  const double a0 = std::hypot(cx - x, cy - y) > 1e-9 ? std::atan2(cy - y, cx - x) : 0.0;
+  auto clear = [&](const Eigen::Vector2d& from) {
+    const Eigen::Vector2d to(x, y);
+    const int steps = std::max(1, static_cast<int>(std::ceil((to - from).norm() / cell)));
+    const int n = static_cast<int>(std::ceil(r / cell));
+    for (int s = 0; s <= steps; ++s) {
+      const Eigen::Vector2d c = from + (to - from) * (static_cast<double>(s) / steps);
+      const int ci = static_cast<int>(std::lround((c.x() - w.x0()) / cell));
+      const int cj = static_cast<int>(std::lround((c.y() - w.y0()) / cell));
+      for (int j = std::max(0, cj - n); j <= std::min(w.ny() - 1, cj + n); ++j)
+        for (int i = std::max(0, ci - n); i <= std::min(w.nx() - 1, ci + n); ++i) {
+          const double dx = w.x0() + i * cell - c.x(), dy = w.y0() + j * cell - c.y();
+          if (dx * dx + dy * dy <= r * r && w.static_obstacle(i, j)) return false;
+        }
+    }
+    return true;
+  };
+  std::optional<Eigen::Vector2d> on_map;
+  for (int k = 0; k < 8; ++k) {
+    const int turn = (k + 1) / 2 * (k % 2 ? 1 : -1);  // 0, +1, -1, +2, -2, +3, -3, +4
+    const double a = a0 + turn * kPi / 4.0;
+    const Eigen::Vector2d p(x + offset_m * std::cos(a), y + offset_m * std::sin(a));
+    if (p.x() < lo_x || p.x() > hi_x || p.y() < lo_y || p.y() > hi_y) continue;
+    if (clear(p)) return p;
+    if (!on_map) on_map = p;
+  }
+  if (on_map) return *on_map;
+  return Eigen::Vector2d(std::clamp(x + offset_m * std::cos(a0), lo_x, std::max(lo_x, hi_x)),
+                         std::clamp(y + offset_m * std::sin(a0), lo_y, std::max(lo_y, hi_y)));
+}
+
+void Simulator::send_walker(std::size_t k, double x, double y, TimeNs t_start) {
+  WalkerScript& w = walkers_[k];
+  bool visible = false;
+  Eigen::Vector2d from = script_position(w, t_start, &visible);
+  if (!visible)
+    from =
+        intruder_entry(w.spec, scenario_.intruder ? scenario_.intruder->start_offset_m : 0.0, x, y);
+  WalkerLeg leg;
+  leg.t_start = t_start;
+  leg.from = from;
+  leg.to = Eigen::Vector2d(x, y);
+  w.legs.push_back(leg);
+}
+
+namespace {
+
+// Horizontal distance from (x, y) to an obstacle's footprint (0 inside it).
+double footprint_distance(const Obstacle& o, double x, double y) {
+  switch (o.type) {
+    case ObstacleType::kBox:
+    case ObstacleType::kVehicle: {
+      const double c = std::cos(o.yaw_deg * kDegToRad), s = std::sin(o.yaw_deg * kDegToRad);
+      const double dx = x - o.center[0], dy = y - o.center[1];
+      const double qx = std::abs(c * dx + s * dy) - 0.5 * o.size[0];
+      const double qy = std::abs(-s * dx + c * dy) - 0.5 * o.size[1];
+      return std::hypot(std::max(qx, 0.0), std::max(qy, 0.0));
+    }
+    case ObstacleType::kWall: {
+      const double wx = o.to[0] - o.from[0], wy = o.to[1] - o.from[1];
+      const double px = x - o.from[0], py = y - o.from[1];
+      const double u =
+          std::clamp((px * wx + py * wy) / std::max(1e-12, wx * wx + wy * wy), 0.0, 1.0);
+      return std::max(0.0, std::hypot(px - u * wx, py - u * wy) - 0.5 * o.thickness_m);
+    }
+    default:
+      return std::max(0.0, std::hypot(x - o.center[0], y - o.center[1]) - o.radius_m);
+  }
+}
+
+}  // namespace
+
+double Simulator::nearest_person_m(double x, double y) const {
+  double best = std::numeric_limits<double>::infinity();
+  for (const WalkerScript& w : walkers_)
+    if (w.visible)
+      best = std::min(best, std::max(0.0, (w.at - Eigen::Vector2d(x, y)).norm() - w.spec.radius_m));
+  for (const Obstacle& o : world_->obstacles())
+    if (o.cls == SemanticClass::kPeopleAnimals) best = std::min(best, footprint_distance(o, x, y));
+  return best;
 }
 
 Pose Simulator::true_pose(std::size_t i) const {

@@ -10,6 +10,13 @@
 // cast_packet casts a packet of rays with a SIMD set-up and march (four SSE2 lanes, or eight AVX2
 // lanes where the CPU has them, each refilled with the packet's next ray when its own ends),
 // bit-identical to cast().
+// Walkers (add_walker, place_walker) are people who move: cylinders rasterized over the static
+// world and moved without a rebuild. A place_walker restores the vertices the walker covered
+// from a copy of the static world (taken per 32 x 32 vertex tile the first time a walker
+// reaches it), rasterizes every walker over that region again, re-shades it and updates the
+// acceleration grids of that region only; the result is, byte for byte, the world a build with
+// the walkers as static cylinders appended to the obstacles (each standing on the static
+// world) would give.
 #pragma once
 
 #include <Eigen/Core>
@@ -105,6 +112,23 @@ class World {
   float height_bilinear(double x, double y) const;
   const std::vector<Obstacle>& obstacles() const { return obstacles_; }
 
+  // Walkers: a person (a cylinder of class people_animals, an obstacle for the truth, the
+  // person palette) that place_walker moves. Walker k is rasterized as if it were one more
+  // obstacle after all the others (walls included: object id obstacles().size() + 1 + k, and
+  // that obstacle's tint), standing on the static world (its base is the world's height under
+  // its centre without any walker), so a world with walker k at (x, y) is byte for byte the
+  // world built with that cylinder appended to the obstacles. Walkers do not move the static
+  // world's obstacles; where two overlap the higher top wins, as for obstacles.
+  // add_walker after build(); returns k. A new walker is not placed (it covers nothing).
+  int add_walker(double radius_m, double height_m);
+  // Moves walker k to (x, y) (any point: a footprint outside the map covers nothing). Costs
+  // a few tens of microseconds for a person at 2 cm cells; not thread-safe against renders.
+  void place_walker(int k, double x, double y);
+  int num_walkers() const { return static_cast<int>(walkers_.size()); }
+  // The static world (no walker) at vertex (i, j): what a build without walkers holds.
+  float static_height(int i, int j) const;
+  bool static_obstacle(int i, int j) const;
+
  private:
   static constexpr int kShortCells = 24;  // cells cast_short marches before giving up
   static constexpr int kSliceCells = 8;   // horizontal length of a tile_top slice, cells
@@ -144,9 +168,30 @@ class World {
                      Hit* hits) const;  // march_stream with eight AVX2 lanes
   bool cast_hierarchical(float ox, float oy, float oz, float dx, float dy, float dz, float z_top,
                          Hit* hit) const;
-  void rasterize_obstacle(const Obstacle& o, int object_id);
+  // A vertex box [i0, i1] x [j0, j1]; empty when i1 < i0 or j1 < j0.
+  struct VertexBox {
+    int i0 = 0, i1 = -1, j0 = 0, j1 = -1;
+    bool empty() const { return i1 < i0 || j1 < j0; }
+  };
+  // Rasterizes o standing at `base`, into the vertices of its footprint inside `clip`.
+  void rasterize_obstacle(const Obstacle& o, int object_id, float base, const VertexBox& clip);
+  // The vertices an obstacle of footprint radius r at (cx, cy) can cover, clipped to the map.
+  VertexBox footprint_box(double cx, double cy, double r) const;
   void expand_generators(const Scenario& s);
   void bake_colours(const Scenario& s);
+  void bake_vertex(int i, int j);  // one vertex of bake_colours, from shade_
+  // Walkers: the static world's vertices under them, per kBaseTile x kBaseTile tile.
+  static constexpr int kBaseTile = 32;
+  struct BaseVertex {
+    float h;
+    std::uint16_t object;
+    std::uint8_t cls, flags, palette;
+  };
+  void snapshot_base(const VertexBox& b);             // copies the tiles of b not yet copied
+  const BaseVertex* base_vertex(int i, int j) const;  // nullptr: the tile was never touched
+  float static_height_bilinear(double x, double y) const;
+  void refresh_region(const VertexBox& b);     // restore, re-rasterize, re-shade, re-bound
+  void update_bounds(const VertexBox& cells);  // acceleration grids over these cells
 
   int nx_ = 0, ny_ = 0;
   float cell_ = 0.02f, inv_cell_ = 50.0f;
@@ -168,6 +213,27 @@ class World {
   std::vector<std::uint8_t> colour_;
   std::vector<Obstacle> obstacles_;  // explicit + generated
   std::vector<std::array<float, 3>> object_tint_;
+  // bake_colours' scene-wide terms, kept for re-shading vertices under walkers.
+  struct Shade {
+    bool baked = false;
+    std::uint64_t seed = 0;  // the scenario's
+    float lx = 0, ly = 0, lz = 0, ambient = 0, inv2c = 0;
+    float gain[3] = {0, 0, 0};
+    std::uint32_t noise_seed = 0;
+    float jitter[kNumSemanticClasses + 8][3] = {};
+  } shade_;
+  struct WalkerBody {
+    Obstacle shape;  // a cylinder; shape.center is where it stands
+    bool placed = false;
+    VertexBox box;  // the vertices it may cover where it stands
+  };
+  std::vector<WalkerBody> walkers_;
+  std::vector<int> base_tile_;  // per tile: index into base_, or -1
+  int tnx_ = 0, tny_ = 0;
+  std::vector<std::vector<BaseVertex>> base_;
+  std::vector<float> was_h_;  // refresh_region's scratch, kept to save allocations
+  std::vector<std::uint32_t> was_key_;
+  std::vector<std::uint8_t> changed_;
 };
 
 // The flight as a polyline at constant altitude (or the waypoints' own heights); the

@@ -11,7 +11,8 @@
 //   seed: 1                          # drives obstacle generation, textures, noise
 //   random: {seed: N}                # instead of everything else: random_scenario(N);
 //                                    # rig/path/odometry given beside it override
-//   hazard: {seed: N}                # the same with hazard_scenario(N) (not with random)
+//   hazard: {seed: N}                # the same with hazard_scenario(N) (not with random);
+//                                    # walkers: true adds its people who walk (HazardOptions)
 //   world:
 //     size_m: [26, 10]               # extent in world x, y; the world spans
 //     origin_m: [0, 0]               #   [origin, origin + size] (corner, metres)
@@ -43,6 +44,16 @@
 //     - {type: sphere, center: [x, y], radius_m: 0.5, center_z_m: 0.1}    # bush
 //     - {type: vehicle, center: [x, y], size: [4.2, 1.8, 1.5], yaw_deg: 0}
 //     - {type: wall, from: [x, y], to: [x, y], thickness_m: 0.2, height_m: 2.5}
+//   walkers:                         # people who walk (Simulator::set_time moves them)
+//     - {start: [x, y],              # required: where it stands until start_s
+//        path: [[x, y], ...],        # walked start -> path[0] -> ... -> last and back, again
+//                                    # and again; without a path it stands at start
+//        speed_mps: 1.2, start_s: 0, # walking speed; seconds after the first frame
+//        radius_m: 0.25, height_m: 1.75}  # a cylinder, class people_animals, an obstacle
+//   intruder:                        # one more walker, parked off the map until the flight
+//     {radius_m: 0.25, height_m: 1.75, speed_mps: 1.2,  # sends it onto its landing site
+//      start_offset_m: 3.0,          # (Simulator::send_walker): it appears this far away
+//      trigger_height_m: 2.5}        # when the vehicle descends over the site below this
 //   generate:                        # obstacles drawn from the seed
 //     - {count: 30} or {density_per_m2: 0.1}
 //       heights: low | medium | high # 0.05-0.3 m, 0.3-1 m, 1-2.5 m; or height_range_m: [a,b]
@@ -70,6 +81,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -177,6 +189,33 @@ struct ObstacleGenerator {
   bool operator==(const ObstacleGenerator&) const = default;
 };
 
+// A person who walks (Simulator::set_time): a cylinder of class people_animals, an obstacle
+// for the truth, coloured like a static person. It stands at `start` until start_s seconds
+// after the first frame, then walks the polyline start, path[0], ..., path.back() and back
+// again at speed_mps, over and over; with no path it stands at start.
+struct Walker {
+  double radius_m = 0.25;
+  double height_m = 1.75;
+  std::array<double, 2> start{0, 0};
+  std::vector<std::array<double, 2>> path;
+  double speed_mps = 1.2;
+  double start_s = 0.0;
+  bool operator==(const Walker&) const = default;
+};
+
+// A person who walks onto the landing site during the descent: one more walker, parked off
+// the map until the flight (sim_flight) sees the vehicle descend over a site below
+// trigger_height_m and calls Simulator::send_walker; it then appears start_offset_m from the
+// site and walks straight onto it at speed_mps, and stays there.
+struct Intruder {
+  double radius_m = 0.25;
+  double height_m = 1.75;
+  double speed_mps = 1.2;
+  double start_offset_m = 3.0;
+  double trigger_height_m = 2.5;
+  bool operator==(const Intruder&) const = default;
+};
+
 struct CameraRigSpec {
   int width = 640, height = 480;
   double fx = 430.0, fy = 430.0, cx = 319.5, cy = 239.5;
@@ -226,6 +265,8 @@ struct Scenario {
   std::vector<Pit> pits;
   std::vector<Obstacle> obstacles;
   std::vector<ObstacleGenerator> generators;
+  std::vector<Walker> walkers;
+  std::optional<Intruder> intruder;
   CameraRigSpec rig;
   PathSpec path;
   OdometryNoise odometry;
@@ -270,12 +311,24 @@ const char* hazard_family_name(HazardFamily f);
 // ramps, regions, pits) of that family left after the flight was fitted to the world.
 struct HazardFamilies {
   std::array<int, kNumHazardFamilies> count{};
+  int walkers = 0;       // people who walk (HazardOptions::walkers): not a family of the draw
   int distinct() const;  // families with at least one element
   bool has(HazardFamily f) const { return count[static_cast<int>(f)] > 0; }
 };
+// Extras on top of a seed's world, each drawn from its own stream so that the world, the rig,
+// the light and the hazards are those of the plain seed: walkers adds 1 to 3 people who walk
+// straight across the flight area (0.8-1.5 m/s, starting 0-5 s in, on ground clear of
+// obstacles), and raises the flight, as keep_flight_clear does for static people, until it
+// keeps Simulator::kMinClearanceM over them anywhere on their paths (a walker whose path the
+// cap does not allow that over is left out); intruder adds an Intruder with its defaults.
+struct HazardOptions {
+  bool walkers = false;
+  bool intruder = false;
+};
 // `families`, when given, receives hazard_families(seed) from the same draw.
-Scenario hazard_scenario(std::uint64_t seed, HazardFamilies* families = nullptr);
-HazardFamilies hazard_families(std::uint64_t seed);
+Scenario hazard_scenario(std::uint64_t seed, HazardFamilies* families = nullptr,
+                         const HazardOptions& options = {});
+HazardFamilies hazard_families(std::uint64_t seed, const HazardOptions& options = {});
 
 // Fits a generated flight to its world, so that it keeps Simulator::kMinClearanceM above
 // everything within Simulator::kClearanceRadiusM of every pose (Simulator::path_clearance):
@@ -304,8 +357,9 @@ Status keep_flight_clear(Scenario* scenario, FlightFit* fit = nullptr);
 Status freeze_generated_obstacles(Scenario* scenario);
 
 // A command-line scenario argument: "random:SEED" (random_scenario), "hazard:SEED"
-// (hazard_scenario) or a scenario file (load_scenario). kInvalidArgument names a malformed
-// seed.
+// (hazard_scenario; "hazard:SEED+walk" with HazardOptions::walkers, "hazard:SEED+intruder"
+// with HazardOptions::intruder, both in either order) or a scenario file (load_scenario).
+// kInvalidArgument names a malformed seed.
 Status scenario_from_argument(const std::string& arg, Scenario* out);
 // True for "random:..." and "hazard:..." (a malformed one is a usage error, not a bad file).
 bool is_seed_argument(const std::string& arg);

@@ -18,13 +18,22 @@
 //   built with -ffp-contract=off: identical bytes on any x86-64 machine.
 // ==Memory== ~10 bytes per height-map vertex (26 x 10 m at 2 cm: 6.5 MB) plus ray tables;
 //   render() allocates nothing once the Frame's buffers have the right size.
+// ==Walkers== the scenario's walkers (and its intruder) are cylinders that set_time moves:
+//   render(), render_at(), the truth (ground_truth, judge_patch, judge_cell, height_at,
+//   class_at, path_clearance) all read the world where set_time last put them (at create:
+//   the first frame's time). render(i) does not move them: call set_time(frame_stamp_ns(i))
+//   first. Moving a walker updates its region of the world only (tens of microseconds) and
+//   gives the bytes of the world built with a static person where it stands; it keeps a
+//   copy of the static world under the 32 x 32-vertex tiles walkers reach (~12 bytes per
+//   vertex of those tiles).
 // ==Thread safety== render() is const on the world and may run concurrently on different
-//   Frames.
+//   Frames; set_time and send_walker change the world and must not overlap a render.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -149,8 +158,52 @@ class Simulator {
   double height_at(double x_m, double y_m) const;
   SemanticClass class_at(double x_m, double y_m) const;
 
+  // Walkers: the scenario's walkers in order, then its intruder (if any).
+  std::size_t num_walkers() const { return walkers_.size(); }
+  // Moves every walker to where its script puts it at stamp t (its time: t - frame_stamp_ns(0),
+  // before which nobody walks): the walkers' positions are a pure function of t, the scenario
+  // and the send_walker calls, whatever the order or spacing of the set_time calls.
+  void set_time(TimeNs t);
+  // From stamp t_start on, walker k leaves its script: from where the script puts it at
+  // t_start it walks straight to (x, y) at its speed_mps and stays there (an intruder still
+  // parked appears Intruder::start_offset_m from (x, y) instead, on the side of the world's
+  // centre where its way onto (x, y) is clear of obstacles if one is). Before t_start its
+  // script is unchanged; a later send_walker overrides an earlier one from its own t_start.
+  // Takes effect at the next set_time.
+  void send_walker(std::size_t k, double x_m, double y_m, TimeNs t_start);
+  // Where walker k stands (as of the last set_time); an intruder still parked is off the map.
+  Eigen::Vector2d walker_position(std::size_t k) const { return walkers_[k].at; }
+  // The intruder's walker index, if the scenario has one (its spec: scenario().intruder).
+  std::optional<std::size_t> intruder_walker() const { return intruder_; }
+  // Horizontal distance (m) from (x, y) to the nearest person: the edge of a walker (as of
+  // the last set_time; a parked intruder is nowhere) or of a static obstacle of class
+  // people_animals; 0 inside one, +infinity when there is none. A touchdown with a person
+  // within kPersonClearanceM is unsafe, whatever the ground under it.
+  static constexpr double kPersonClearanceM = 0.5;
+  double nearest_person_m(double x_m, double y_m) const;
+
  private:
   Simulator();
+  // A walker's script: its spec, then the legs send_walker added (in call order).
+  struct WalkerLeg {
+    TimeNs t_start = 0;
+    Eigen::Vector2d from = Eigen::Vector2d::Zero(), to = Eigen::Vector2d::Zero();
+  };
+  struct WalkerScript {
+    Walker spec;
+    bool parked = false;  // the intruder before it is sent: off the map
+    std::vector<WalkerLeg> legs;
+    Eigen::Vector2d at = Eigen::Vector2d::Zero();  // where it stands now
+    bool visible = false;                          // at is on the map's side (not parked)
+    bool placed = false;                           // the world holds it at `at`
+  };
+  // Where walker k's script puts it at stamp t; *visible = false while parked.
+  Eigen::Vector2d script_position(const WalkerScript& w, TimeNs t, bool* visible) const;
+  Status add_walkers();  // create(): the scenario's walkers and intruder, at the first frame
+  Eigen::Vector2d intruder_entry(const Walker& spec, double offset_m, double x, double y) const;
+  std::vector<WalkerScript> walkers_;
+  std::optional<std::size_t> intruder_;
+  Eigen::Vector2d park_ = Eigen::Vector2d::Zero();  // off the map
   Scenario scenario_;
   RigCalibration calib_;
   std::unique_ptr<sim::World> world_;
