@@ -178,6 +178,9 @@ void SimFlightStage::check_contact(TimeNs t) {
       const double r = 0.5 * config_.drone_diameter_m;
       outcome_.touchdown_verdict = sim_->judge_patch(s.position.x() - r, s.position.y() - r,
                                                      s.position.x() + r, s.position.y() + r);
+      outcome_.person_m = sim_->nearest_person_m(s.position.x(), s.position.y());
+      outcome_.touchdown_safe =
+          outcome_.touchdown_verdict.safe && !(outcome_.person_m < Simulator::kPersonClearanceM);
       end_at_ns_ = t + static_cast<TimeNs>(config_.settle_s * 1e9);
     }
     vehicle_->set_on_ground(hi);
@@ -188,6 +191,25 @@ void SimFlightStage::check_contact(TimeNs t) {
   outcome_.crash_speed_mps = s.velocity.norm();
   outcome_.time_s = t_s;
   end_at_ns_ = t;
+}
+
+void SimFlightStage::maybe_send_intruder(TimeNs t) {
+  const auto k = sim_->intruder_walker();
+  if (!k || outcome_.intruder_sent || !have_command_ ||
+      latest_.mode != VehicleCommand::Mode::kTrajectory)
+    return;
+  // A descent over a site: the leg ends below the vehicle, straight under it.
+  const Eigen::Vector3d p = vehicle_->state().position;
+  const Eigen::Vector3d end = latest_.hold_W + odometry_error_;  // the leg's end, in W
+  double hi = 0, lo = 0;
+  footprint_heights(end.x(), end.y(), &hi, &lo);
+  if (end.z() >= p.z() - 0.2 || (end - p).head<2>().norm() > 0.5 ||
+      p.z() - hi > sim_->scenario().intruder->trigger_height_m)
+    return;
+  sim_->send_walker(*k, end.x(), end.y(), t);
+  outcome_.intruder_sent = true;
+  outcome_.intruder_sent_s = (t - t0_ns_) / 1e9;
+  outcome_.intruder_site_W = end;
 }
 
 Status SimFlightStage::process(engine::Context& ctx) {
@@ -207,6 +229,8 @@ Status SimFlightStage::process(engine::Context& ctx) {
     }
   }
   odometry_error_ = vehicle_->state().position - vehicle_->odometry_pose().T_W_B.translation();
+  maybe_send_intruder(t);
+  sim_->set_time(t);  // the walkers, for the contact checks, the render and the truth
   // Fly up to this frame's time, checking contact at every sub-step.
   const TimeNs step = vehicle_->step_ns();
   while (!outcome_.crashed && vehicle_->state().stamp_ns + step <= t) {
@@ -255,11 +279,11 @@ std::string SimFlightStage::report_text() const {
     std::snprintf(buf, sizeof(buf),
                   "flight: touchdown at (%.2f, %.2f, %.2f) m after %.1f s and %.1f m, %.2f m/s; "
                   "on the true surface %s (slope %.1f deg, roughness %.3f m, classes %s); "
-                  "peak tilt %.1f deg\n",
+                  "nearest person %.2f m; peak tilt %.1f deg\n",
                   o.touchdown_W.x(), o.touchdown_W.y(), o.touchdown_W.z(), o.time_s, o.distance_m,
-                  o.touchdown_speed_mps, o.touchdown_verdict.safe ? "SAFE" : "UNSAFE",
+                  o.touchdown_speed_mps, o.touchdown_safe ? "SAFE" : "UNSAFE",
                   o.touchdown_verdict.slope_deg, o.touchdown_verdict.roughness_m,
-                  o.touchdown_verdict.classes_ok ? "ok" : "NOT ok", o.peak_tilt_deg);
+                  o.touchdown_verdict.classes_ok ? "ok" : "NOT ok", o.person_m, o.peak_tilt_deg);
   else
     std::snprintf(buf, sizeof(buf), "flight: in the air after %.1f s and %.1f m%s\n", o.time_s,
                   o.distance_m, o.timed_out ? " (timed out)" : "");
@@ -276,8 +300,10 @@ std::string SimFlightStage::report_json() const {
      << ", \"mission_finished\": " << (o.finished ? "true" : "false");
   if (o.touched_down)
     os << ", \"touchdown\": [" << o.touchdown_W.x() << ", " << o.touchdown_W.y() << ", "
-       << o.touchdown_W.z()
-       << "], \"touchdown_safe\": " << (o.touchdown_verdict.safe ? "true" : "false")
+       << o.touchdown_W.z() << "], \"touchdown_safe\": " << (o.touchdown_safe ? "true" : "false")
+       << ", \"touchdown_surface_safe\": " << (o.touchdown_verdict.safe ? "true" : "false")
+       << ", \"touchdown_person_m\": "
+       << (std::isfinite(o.person_m) ? std::to_string(o.person_m) : std::string("null"))
        << ", \"touchdown_slope_deg\": " << o.touchdown_verdict.slope_deg
        << ", \"touchdown_roughness_m\": " << o.touchdown_verdict.roughness_m
        << ", \"touchdown_classes_ok\": " << (o.touchdown_verdict.classes_ok ? "true" : "false")
@@ -285,6 +311,10 @@ std::string SimFlightStage::report_json() const {
   if (o.crashed)
     os << ", \"crash\": [" << o.crash_W.x() << ", " << o.crash_W.y() << ", " << o.crash_W.z()
        << "], \"crash_speed_mps\": " << o.crash_speed_mps;
+  os << ", \"intruder_sent\": " << (o.intruder_sent ? "true" : "false");
+  if (o.intruder_sent)
+    os << ", \"intruder_sent_s\": " << o.intruder_sent_s << ", \"intruder_site\": ["
+       << o.intruder_site_W.x() << ", " << o.intruder_site_W.y() << "]";
   os << ", \"time_s\": " << o.time_s << ", \"distance_m\": " << o.distance_m
      << ", \"peak_tilt_deg\": " << o.peak_tilt_deg << ", \"frames\": " << o.frames << "}";
   return os.str();

@@ -435,7 +435,8 @@ std::string MissionStage::report_json() const {
     const Transition& t = log_[i];
     if (t.to != MissionState::kAbort) continue;
     os << (first ? "" : ", ") << "{\"t_s\": " << t.t_s << ", \"height_m\": " << t.at_W.z()
-       << ", \"site\": [" << t.site_W.x() << ", " << t.site_W.y() << "], \"reason\": ";
+       << ", \"above_site_m\": " << t.at_W.z() - t.site_W.z() << ", \"site\": [" << t.site_W.x()
+       << ", " << t.site_W.y() << "], \"reason\": ";
     json_string(os, t.reason.data());
     os << "}";
     first = false;

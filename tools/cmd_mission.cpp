@@ -123,7 +123,7 @@ int mission_main(int argc, char** argv) {
   const auto& f = flight->outcome();
   const stages::MissionState state = mission->state();
   const char* outcome = outcome_name(f, state);
-  const bool touchdown_safe = f.touched_down && f.touchdown_verdict.safe;
+  const bool touchdown_safe = f.touched_down && f.touchdown_safe;
   double error_m = -1.0;
   if (f.touched_down && mission->target().found)
     error_m = (f.touchdown_W - mission->target().position_W).head<2>().norm();

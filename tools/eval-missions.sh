@@ -104,9 +104,11 @@ for w in "${worlds[@]}"; do
     tail -n 5 "$out/$name.stderr" | sed 's/^/  /' >&2
   fi
 done
-python3 - "$out" "$json" <<'PY'
+det=0
+[ ${#mission_args[@]} -gt 0 ] && det=1
+python3 - "$out" "$json" "$det" <<'PY'
 import json, os, statistics, sys
-out, as_json = sys.argv[1], sys.argv[2] == "1"
+out, as_json, det = sys.argv[1], sys.argv[2] == "1", sys.argv[3] == "1"
 rows = []
 for line in open(os.path.join(out, "manifest.tsv")):
     name, world, secs, rc = line.rstrip("\n").split("\t")
@@ -117,11 +119,23 @@ for line in open(os.path.join(out, "manifest.tsv")):
                   "distance_m", "aborts", "map_accuracy", "map_updates_hz", "deadline_misses",
                   "stage_failures", "digest"):
             row[k] = r.get(k)
-        row["abort_reasons"] = [a["reason"] for a in
-                                r.get("reports", {}).get("mission", {}).get("aborts", [])]
+        aborts = r.get("reports", {}).get("mission", {}).get("aborts", [])
+        row["abort_reasons"] = [a["reason"] for a in aborts]
+        drv = r.get("reports", {}).get("driver", {})
+        row["intruder_sent"] = drv.get("intruder_sent", False)
+        if row["intruder_sent"]:
+            # The first abort after the intruder set off, and how high above its site.
+            sent, site = drv["intruder_sent_s"], drv["intruder_site"]
+            after = [a for a in aborts if a["t_s"] >= sent]
+            row["intruder_abort_height_m"] = (after[0]["above_site_m"] if after else None)
+        row["touchdown_person_m"] = drv.get("touchdown_person_m")
     except (OSError, ValueError, KeyError, TypeError) as e:
         row["outcome"] = "failed"
         row["error"] = f"{type(e).__name__}: {e}"
+    if det:
+        # Replay: wall-clock figures differ from run to run; everything else must not.
+        row.pop("seconds", None)
+        row.pop("deadline_misses", None)
     rows.append(row)
 
 def count(o):
@@ -140,7 +154,11 @@ summary = {
     "aborts": sum(r.get("aborts") or 0 for r in rows),
     "slowest_map_updates_hz": min(rates)[0] if rates else None,
     "slowest_map_updates_mission": min(rates)[1] if rates else None,
-    "deadline_misses": sum(r.get("deadline_misses") or 0 for r in rows),
+    "deadline_misses": None if det else sum(r.get("deadline_misses") or 0 for r in rows),
+    "intruder_missions": sum(1 for r in rows if r.get("intruder_sent")),
+    "intruder_aborted_above_1m": sum(1 for r in rows if r.get("intruder_sent")
+                                     and r.get("intruder_abort_height_m") is not None
+                                     and r["intruder_abort_height_m"] > 1.0),
 }
 if as_json:
     print(json.dumps({"missions": rows, "summary": summary}, indent=2, sort_keys=True))
@@ -158,6 +176,10 @@ else:
               f"{f(r.get('map_accuracy'), '{:.2%}'):>8}")
         for reason in r.get("abort_reasons", []):
             print(f"{'':<36}abort: {reason}")
+        if r.get("intruder_sent"):
+            h = r.get("intruder_abort_height_m")
+            print(f"{'':<36}intruder on the site: " +
+                  ("NO abort" if h is None else f"aborted at {h:.2f} m"))
     s = summary
     print(f"\n{s['missions']} missions: {s['landed']} landed, {s['gave_up']} gave up, "
           f"{s['crashed']} crashed, {s['failed']} failed; {s['unsafe_touchdowns']} unsafe "
@@ -165,6 +187,9 @@ else:
     if errors:
         print(f"touchdown error: median {s['touchdown_error_median_m']:.3f} m, worst "
               f"{s['touchdown_error_max_m']:.3f} m, {s['touchdowns_over_0_1_m']} over 0.1 m")
+    if s["intruder_missions"]:
+        print(f"intruders: {s['intruder_missions']} walked onto the chosen site, "
+              f"{s['intruder_aborted_above_1m']} aborted above 1 m")
     if rates:
         print(f"map updates: slowest {s['slowest_map_updates_hz']:.1f} Hz "
               f"({s['slowest_map_updates_mission']}); {s['deadline_misses']} deadline misses")

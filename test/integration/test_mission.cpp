@@ -51,7 +51,8 @@ Flown fly(bool single_thread, const std::vector<std::string>& extra = {}) {
   EXPECT_TRUE(rt.run(o).is_ok());
   out.digest = rt.summary().digest;
   for (const auto& n : rt.summary().nodes) {
-    out.allocs_in_process += n.type == "disparity" || n.type == "segment" ? 0 : n.allocs_after_warmup;
+    out.allocs_in_process +=
+        n.type == "disparity" || n.type == "segment" ? 0 : n.allocs_after_warmup;
     out.failures += n.failures;
   }
   auto* flight = static_cast<drivers::SimFlightStage*>(graph->find("driver")->stage.get());
@@ -68,7 +69,7 @@ TEST(Mission, LandsSafelyOnThePlannedPointAndReplaysIdentically) {
   ASSERT_EQ(a.state, stages::MissionState::kLanded) << a.report;
   ASSERT_TRUE(a.flight.touched_down) << a.report;
   EXPECT_FALSE(a.flight.crashed);
-  EXPECT_TRUE(a.flight.touchdown_verdict.safe) << a.report;
+  EXPECT_TRUE(a.flight.touchdown_safe) << a.report;
   ASSERT_TRUE(a.site.found);
   EXPECT_LT((a.flight.touchdown_W - a.site.position_W).head<2>().norm(), 0.1) << a.report;
   EXPECT_LT(a.flight.peak_tilt_deg, 30.0 + 1e-6);
@@ -86,7 +87,10 @@ TEST(Mission, LandsSafelyOnThePlannedPointAndReplaysIdentically) {
 TEST(Mission, GivesUpSafelyWhenNothingIsSafe) {
   // Labels that call everything unsafe: no site ever appears, so the mission must hold, then
   // give up at a safe height, and never touch down.
+  const std::string src = ALIGHT_SOURCE_DIR;
   const Flown a = fly(false, {"segment.safe_logit_bias=-100", "segment.mode=model",
+                              "segment.model_path=" + src + "/models/alight11_bisenetv2.onnx",
+                              "segment.class_table_path=" + src + "/graphs/classes/alight11.yaml",
                               "mission.survey_max_s=10", "mission.select_wait_s=2"});
   EXPECT_EQ(a.state, stages::MissionState::kGiveUp) << a.report;
   EXPECT_FALSE(a.flight.touched_down) << a.report;

@@ -16,11 +16,15 @@
 //            (10 cm: a 15° slope spreads 7 cm across 0.27 m), is a touchdown; any other
 //            contact is a crash (an obstacle, a wall, a step, too fast). Whether the
 //            touchdown point was safe is judged separately, on the true surface.
+//   walkers  the scenario's people walk (Simulator::set_time at every frame); an intruder
+//            (scenario `intruder:`) walks onto the site when the vehicle descends over it
+//            below its trigger height: the leg the vehicle flies ends under it
 //   ends     the stream: settle_s after a touchdown or after the mission's last command
 //            (VehicleCommand::finished), at a crash, or after max_time_s (a timeout)
 //   board    "rig", "ground_truth" (as sim_source)
 //   reports  the outcome facts: touchdown point, its verdict on the true surface under the
-//            footprint (drivers::Simulator::judge_patch, the paper's 15° and 5 cm), crash
+//            footprint (drivers::Simulator::judge_patch, the paper's 15° and 5 cm; unsafe
+//            too with a person within 0.5 m), crash
 //            point and speed, time to touchdown, distance flown, peak tilt
 //   time     frames are one camera period apart on the simulator's clock from its first
 //            stamp; deterministic for a seed (vehicle noise, wind and renders)
@@ -74,7 +78,12 @@ class SimFlightStage final : public engine::Stage, public engine::Reporter {
   struct Outcome {
     bool touched_down = false, crashed = false, timed_out = false, finished = false;
     Eigen::Vector3d touchdown_W = Eigen::Vector3d::Zero();
-    Simulator::PatchVerdict touchdown_verdict;
+    Simulator::PatchVerdict touchdown_verdict;  // the surface under the footprint
+    double person_m = 0.0;                      // nearest person at the touchdown (+inf: none)
+    bool touchdown_safe = false;                // the surface is safe and no person within 0.5 m
+    bool intruder_sent = false;                 // the scenario's intruder walked onto the site
+    double intruder_sent_s = 0.0;
+    Eigen::Vector3d intruder_site_W = Eigen::Vector3d::Zero();
     double touchdown_speed_mps = 0.0;
     Eigen::Vector3d crash_W = Eigen::Vector3d::Zero();
     double crash_speed_mps = 0.0;
@@ -91,6 +100,9 @@ class SimFlightStage final : public engine::Stage, public engine::Reporter {
   // Highest and lowest world points under the footprint disc at (x, y).
   void footprint_heights(double x, double y, double* hi, double* lo) const;
   void check_contact(TimeNs t);
+  // The scenario's intruder walks onto the site once the vehicle descends over it below the
+  // intruder's trigger height.
+  void maybe_send_intruder(TimeNs t);
 
   Config config_;
   std::unique_ptr<Simulator> sim_;

@@ -80,7 +80,7 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
     double survey_min_s = 15.0;
     double survey_max_s = 120.0;
     double site_clearance_m = 0.4;
-    std::int64_t max_aborts = 3;
+    std::int64_t max_aborts = 6;
     double recheck_max_s = 4.0;
     double max_disparity_px = 64.0;  // the disparity stage's search range (num_disparities)
   };
