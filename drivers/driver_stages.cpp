@@ -142,6 +142,7 @@ Status SimSourceStage::process(engine::Context& ctx) {
     stamp = sim_->frame_stamp_ns(i) + delay +
             static_cast<TimeNs>(next_ - hover_start_frames_ - i) * period_ns_;
   }
+  sim_->set_time(stamp);  // the people who walk (nothing moves in a world without them)
   sim_->render_at(sim_->true_pose(i).T_W_B, next_, stamp, *f);
   f->pose = sim_->odometry_pose(i);
   f->pose.stamp_ns = stamp;

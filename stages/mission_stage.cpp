@@ -165,6 +165,19 @@ void MissionStage::go(MissionState to, const char* fmt, ...) {
 }
 
 bool MissionStage::plan_leg(const Eigen::Vector3d& end, double end_vz, double max_speed) {
+  constexpr double kBrakeAboveMps = 0.3;
+  const double v = velocity_.norm();
+  if (v <= kBrakeAboveMps) {
+    has_pending_ = false;
+    return solve_leg(end, end_vz, max_speed);
+  }
+  pending_ = {end, end_vz, max_speed};
+  has_pending_ = true;
+  const Eigen::Vector3d stop = position_ + velocity_ * (v / (2.0 * config_.max_accel_mps2));
+  return solve_leg(stop, 0.0, std::max(max_speed, 1.05 * v));
+}
+
+bool MissionStage::solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed) {
   kernels::TrajectoryState start, goal;
   start.position = position_;
   start.velocity = velocity_;
@@ -183,6 +196,7 @@ bool MissionStage::plan_leg(const Eigen::Vector3d& end, double end_vz, double ma
 }
 
 bool MissionStage::leg_done() const {
+  if (has_pending_) return false;
   return cmd_.mode != VehicleCommand::Mode::kTrajectory ||
          now_ns_ >= cmd_.t0_ns + static_cast<TimeNs>(cmd_.segment.duration_s * 1e9);
 }
@@ -209,6 +223,13 @@ Status MissionStage::process(engine::Context& ctx) {
 
   // A state's entry action runs in the frame it is entered; a transition it makes runs the
   // next state's entry at once (bounded: a plan never needs more than a few).
+  // A braking leg flown: the leg it prepared starts now, from the vehicle's state at rest.
+  if (has_pending_ && cmd_.mode == VehicleCommand::Mode::kTrajectory &&
+      now_ns_ >= cmd_.t0_ns + static_cast<TimeNs>(cmd_.segment.duration_s * 1e9)) {
+    has_pending_ = false;
+    if (!solve_leg(pending_.end, pending_.end_vz, pending_.max_speed))
+      go(MissionState::kGiveUp, "no plan after braking");
+  }
   for (int hop = 0; hop < 6; ++hop) {
     const MissionState before = state_;
     const bool entering = !entered_;
@@ -251,6 +272,7 @@ Status MissionStage::process(engine::Context& ctx) {
       case MissionState::kSurvey:
         if (entering) {
           cmd_.mode = VehicleCommand::Mode::kSurvey;
+          has_pending_ = false;
           cmd_.survey_t0_ns = now_ns_;
           cmd_.plan_id = ++plan_id_;
         }
@@ -291,6 +313,7 @@ Status MissionStage::process(engine::Context& ctx) {
       case MissionState::kHold:
         if (entering) {
           cmd_.mode = VehicleCommand::Mode::kHold;
+          has_pending_ = false;
           cmd_.hold_W = position_;
           cmd_.yaw_rad = yaw_;
           cmd_.plan_id = ++plan_id_;
@@ -324,6 +347,7 @@ Status MissionStage::process(engine::Context& ctx) {
       case MissionState::kRecheck: {
         if (entering) {
           cmd_.mode = VehicleCommand::Mode::kHold;
+          has_pending_ = false;
           cmd_.hold_W = position_;
           cmd_.plan_id = ++plan_id_;
         }
@@ -389,6 +413,7 @@ Status MissionStage::process(engine::Context& ctx) {
                                    std::max(position_.z(), ground + config_.cruise_height_m));
           if (!plan_leg(up, 0.0, config_.descent_speed_mps)) {
             cmd_.mode = VehicleCommand::Mode::kHold;
+            has_pending_ = false;
             cmd_.hold_W = position_;
           }
         }

@@ -27,9 +27,12 @@
 //            right. Below it the mission is committed (the site is out of the stereo's range).
 //            The ground reported under the vehicle in any airborne state is landed.
 //   plans    one fixed-size min-snap segment per leg (kernels::plan_snap_segment), from the
-//            vehicle's estimated state; the approach flies at max(current height, site +
-//            cruise_height_m); the last leg ends touchdown_overshoot_m below the site, still
-//            descending at touchdown_speed_mps, so that contact is certain
+//            vehicle's estimated state; moving faster than 0.3 m/s, a leg first brakes to rest
+//            (one segment to where max_accel_mps2 stops it): a single segment from a moving
+//            state to a point behind it overshoots by more the longer it takes; the approach flies
+//            at max(current height, site + cruise_height_m); the last leg ends
+//            touchdown_overshoot_m below the site, still descending at touchdown_speed_mps, so that
+//            contact is certain
 //   report   outcome, transitions with times and reasons, aborts, the final site; as trace
 //            events, one instant per transition named after the new state
 //   memory   process() allocates nothing: fixed-size plans, a fixed transition log (64;
@@ -116,6 +119,8 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   // Plans the leg from the vehicle's state to `end` (end_velocity along z only); false (and
   // a give-up) if the planner refuses.
   bool plan_leg(const Eigen::Vector3d& end, double end_vz, double max_speed);
+  // One segment from the vehicle's state to `end` (plan_leg brakes first when moving).
+  bool solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed);
   double height_above_site() const { return position_.z() - target_.position_W.z(); }
   bool leg_done() const;
 
@@ -129,6 +134,13 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   kernels::LandingSite latest_site_, target_;
   VehicleCommand cmd_;
   std::uint32_t plan_id_ = 0;
+  // The leg to fly once the braking leg before it is flown.
+  struct Leg {
+    Eigen::Vector3d end = Eigen::Vector3d::Zero();
+    double end_vz = 0.0, max_speed = 0.0;
+  };
+  Leg pending_;
+  bool has_pending_ = false;
   // The patch's cells, by verdict (see "checks").
   struct PatchCheck {
     int safe = 0, unsafe = 0, uncertain = 0, hazard = 0;
