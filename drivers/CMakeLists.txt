@@ -1,7 +1,8 @@
-# Sources of Frames: sim/ (built-in simulator), replay/ (recorded datasets), v4l2/, libcamera/.
+# Sources of Frames: sim/ (built-in simulator), replay/ (recorded datasets), v4l2/, libcamera/;
+# mavlink/ (the autopilot link's codec).
 file(GLOB _driver_srcs CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/replay/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/replay/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/mavlink/*.cpp)
 if(_driver_srcs)
   add_library(alight_drivers STATIC ${_driver_srcs})
   target_link_libraries(alight_drivers PUBLIC alight_headers alight_engine alight_kernels yaml-cpp ${OpenCV_LIBS})

@@ -43,4 +43,26 @@ echo "== run pcd_fuzzer for ${SECONDS_PER_FUZZER}s"
   exit 1
 }
 grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/pcd_fuzzer.log" || true
+
+echo "== build mavlink_fuzzer"
+"$CXX" "${flags[@]}" fuzz/fuzz_mavlink.cpp drivers/mavlink/codec.cpp -o "$OUT_DIR/mavlink_fuzzer"
+
+# Seed corpus: the test's reference frames (a chunk-size byte, then the frame bytes).
+corpus="$OUT_DIR/mavlink_corpus"
+mkdir -p "$corpus"
+# shellcheck disable=SC2059 # the hex is turned into printf escapes on purpose
+hex2bin() { printf "$(printf '%s' "$1" | sed 's/../\\x&/g')"; }
+hex2bin 00fd09000007010100000078563412020c5104032144 >"$corpus/heartbeat.bin"
+hex2bin 03fd0200000301014d00009001a78efd0a00000901bffd000006616c69676874206f6b330c >"$corpus/ack_text.bin"
+hex2bin 00fd3c0000c82abf950000cb04fb711f0100000000803e000000bf000060400000003e0000803d01010000c03f000010c0000060400000803f00000000000000000000000003010bc2 >"$corpus/landing_target.bin"
+
+echo "== run mavlink_fuzzer for ${SECONDS_PER_FUZZER}s"
+"$OUT_DIR/mavlink_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 -max_len=4096 \
+  -artifact_prefix="$OUT_DIR/" -print_final_stats=1 "$corpus" \
+  2>"$OUT_DIR/mavlink_fuzzer.log" || {
+  echo "fuzz.sh: mavlink_fuzzer found a problem; see $OUT_DIR/mavlink_fuzzer.log and $OUT_DIR/crash-*" >&2
+  tail -40 "$OUT_DIR/mavlink_fuzzer.log" >&2
+  exit 1
+}
+grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/mavlink_fuzzer.log" || true
 echo "fuzz.sh: no crash"
