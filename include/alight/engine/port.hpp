@@ -247,9 +247,6 @@ class Output final : public OutputBase {
   // Called from Stage::start(): prepares each pooled value (e.g. reserves buffers) so that
   // filling a message in process() does not allocate.
   void set_slot_init(std::function<void(T&)> init) { init_ = std::move(init); }
-  // Extra slots for messages a stage keeps beyond one call (e.g. the latest map).
-  void set_extra_slots(std::uint32_t n) { extra_slots_ = n; }
-  std::uint32_t extra_slots() const { return extra_slots_; }
 
   // A writable message whose header is the current call's. Empty when the pool is exhausted
   // (counted; the stage should skip publishing).
@@ -286,7 +283,6 @@ class Output final : public OutputBase {
  private:
   Pool<T> pool_;
   std::function<void(T&)> init_;
-  std::uint32_t extra_slots_ = 0;
 };
 
 }  // namespace alight::engine

@@ -32,11 +32,10 @@
 //               consumer and the producer.
 //   Waiting     a front() or try_pop() that finds the queue empty executes one CPU pause
 //               instruction (tens of ns) before it returns, see "Design".
-//   Measured    2-core EPYC VM (shared, load 4-10), ints, both threads pinned, medians of 5
-//               (docs/benchmarks.md, "Engine queue", per-line publication): 130-250 M ints/s
-//               at capacity 1024 and 65536 (690-950 in a faster vCPU placement), 1.85-3.9x
-//               boost::lockfree::spsc_queue in the same run (>= 2x in 20 of 24 cells, not in
-//               every run); round trip 0.33-0.34 us vs Boost's 0.70-0.91 us.
+//   Measured    2-core EPYC VM, ints, both threads pinned, medians of 5: 216-487 M ints/s at
+//               capacity 1024 and 65536, 2.9-8.1x boost::lockfree::spsc_queue in the same run;
+//               round trip 0.35-0.40 us vs Boost's 0.74-0.91 us. The figures, their command,
+//               date and load: docs/benchmarks.md, "Engine queue".
 //
 // Design (why it is fast):
 //   * Per-line publication. The ring is a sequence of lines; each line carries one 32-bit
