@@ -92,6 +92,13 @@ void MissionStage::declare(ParamTable<Config>& t) {
   t.add("max_disparity_px", &Config::max_disparity_px, "px",
         "the disparity search range: sets the stereo's nearest range for the low checkpoint", 1,
         1024);
+  t.add("guard_m", &Config::guard_m, "m", "width of the watched ring around the patch", 0, 10);
+  t.add("guard_below_m", &Config::guard_below_m, "m",
+        "the ring is watched below this height above the site", 0, 50);
+  t.add("guard_new_cells", &Config::guard_new_cells, "cells",
+        "new unsafe cells in the ring (since the descent began) that abort it", 1, 10000);
+  t.add("abort_height_m", &Config::abort_height_m, "m",
+        "an abort climbs (at max_speed_mps) to this height above the site", 0.5, 50);
   t.add("survey_min_s", &Config::survey_min_s, "s", "the survey flies at least this long", 0, 3600);
   t.add("survey_max_s", &Config::survey_max_s, "s", "the survey flies at most this long", 1, 7200);
   t.add("site_clearance_m", &Config::site_clearance_m, "m",
@@ -143,6 +150,23 @@ MissionStage::PatchCheck MissionStage::check_patch(const kernels::GridMap* map,
   return c;
 }
 
+int MissionStage::guard_unsafe(const kernels::GridMap* map,
+                               const kernels::LandingSite& site) const {
+  if (!map || !site.found || site.patch.empty()) return 0;
+  const auto r =
+      static_cast<std::int32_t>(std::lround(config_.guard_m / map->config().cell_size_m));
+  int n = 0;
+  for (std::int32_t y = site.patch.min_y - r; y <= site.patch.max_y + r; ++y)
+    for (std::int32_t x = site.patch.min_x - r; x <= site.patch.max_x + r; ++x) {
+      if (x >= site.patch.min_x && x <= site.patch.max_x && y >= site.patch.min_y &&
+          y <= site.patch.max_y)
+        continue;
+      const double p = map->probability_safe(x, y);
+      n += map->terrain(x, y) == kernels::Terrain::kHazard || p < 0.5;
+    }
+  return n;
+}
+
 void MissionStage::go(MissionState to, const char* fmt, ...) {
   if (log_n_ < static_cast<int>(log_.size())) {
     Transition& tr = log_[log_n_++];
@@ -173,8 +197,16 @@ bool MissionStage::plan_leg(const Eigen::Vector3d& end, double end_vz, double ma
   }
   pending_ = {end, end_vz, max_speed};
   has_pending_ = true;
-  const Eigen::Vector3d stop = position_ + velocity_ * (v / (2.0 * config_.max_accel_mps2));
-  return solve_leg(stop, 0.0, std::max(max_speed, 1.05 * v));
+  // Brake by holding where it is: the position loop stops the vehicle within its own limits
+  // (4 m/s², 30°), sooner than a planned segment at max_accel_mps2 would (a survey at 2 m/s
+  // runs 1.5 m from a wall). (A segment whose time the planner stretches instead runs far past
+  // its end before it comes back.)
+  cmd_.mode = VehicleCommand::Mode::kHold;
+  cmd_.hold_W = position_;
+  cmd_.t0_ns = now_ns_;
+  cmd_.yaw_rad = yaw_;
+  cmd_.plan_id = ++plan_id_;
+  return true;
 }
 
 bool MissionStage::solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed) {
@@ -224,8 +256,7 @@ Status MissionStage::process(engine::Context& ctx) {
   // A state's entry action runs in the frame it is entered; a transition it makes runs the
   // next state's entry at once (bounded: a plan never needs more than a few).
   // A braking leg flown: the leg it prepared starts now, from the vehicle's state at rest.
-  if (has_pending_ && cmd_.mode == VehicleCommand::Mode::kTrajectory &&
-      now_ns_ >= cmd_.t0_ns + static_cast<TimeNs>(cmd_.segment.duration_s * 1e9)) {
+  if (has_pending_ && (velocity_.norm() < 0.2 || now_ns_ - cmd_.t0_ns > 4 * kNsPerSec)) {
     has_pending_ = false;
     if (!solve_leg(pending_.end, pending_.end_vz, pending_.max_speed))
       go(MissionState::kGiveUp, "no plan after braking");
@@ -253,6 +284,20 @@ Status MissionStage::process(engine::Context& ctx) {
          patch.unsafe, target_.position_W.x(), target_.position_W.y(), patch.hazard,
          to_string(before), height_above_site());
       continue;
+    }
+    if (monitored && state_ != MissionState::kApproach &&
+        height_above_site() < config_.guard_below_m) {
+      const int guard = guard_unsafe(map, target_);
+      if (!guard_armed_) {
+        guard_armed_ = true;
+        guard_baseline_ = guard;
+      } else if (guard >= guard_baseline_ + config_.guard_new_cells) {
+        go(MissionState::kAbort,
+           "%d new unsafe cells within %.1f m of the site (something coming in) during %s, "
+           "%.2f m above it",
+           guard - guard_baseline_, config_.guard_m, to_string(before), height_above_site());
+        continue;
+      }
     }
     if (state_ == MissionState::kDescend && patch.uncertain > 0) {
       at_checkpoint_ = false;
@@ -332,6 +377,7 @@ Status MissionStage::process(engine::Context& ctx) {
             go(MissionState::kGiveUp, "no descent plan");
             break;
           }
+          guard_armed_ = false;
           go(MissionState::kDescend, "over the site at %.2f m; descending to %.2f m", h,
              checkpoint_height(0));
           entered_ = true;
@@ -392,8 +438,8 @@ Status MissionStage::process(engine::Context& ctx) {
           ++aborts_;
           const Eigen::Vector3d up(
               position_.x(), position_.y(),
-              std::max(position_.z(), target_.position_W.z() + config_.cruise_height_m));
-          if (!plan_leg(up, 0.0, config_.descent_speed_mps)) {
+              std::max(position_.z(), target_.position_W.z() + config_.abort_height_m));
+          if (!plan_leg(up, 0.0, config_.max_speed_mps)) {
             go(MissionState::kGiveUp, "no climb plan after the abort");
             break;
           }

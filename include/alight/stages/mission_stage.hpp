@@ -26,13 +26,19 @@
 //            from the rig) when that is higher: nearer, the matcher cannot see the ground
 //            right. Below it the mission is committed (the site is out of the stereo's range).
 //            The ground reported under the vehicle in any airborne state is landed.
+//   guard    below guard_below_m above the site (where a standing person reaches the drone)
+//            the ring guard_m wide around the patch is watched too: guard_new_cells more
+//            unsafe cells there than when the drone came below that height (someone walking
+//            in, who reaches the patch, and the drone, a second later) abort at once
+//   abort    climbs at max_speed_mps to abort_height_m above the site (above a standing
+//            person), then selects again
 //   plans    one fixed-size min-snap segment per leg (kernels::plan_snap_segment), from the
 //            vehicle's estimated state; moving faster than 0.3 m/s, a leg first brakes to rest
-//            (one segment to where max_accel_mps2 stops it): a single segment from a moving
-//            state to a point behind it overshoots by more the longer it takes; the approach flies
-//            at max(current height, site + cruise_height_m); the last leg ends
-//            touchdown_overshoot_m below the site, still descending at touchdown_speed_mps, so that
-//            contact is certain
+//            (a hold where it is, until it moves slower than 0.2 m/s): a single segment from a
+//            moving state to a point behind it overshoots by more the longer it takes; the
+//            approach flies at max(current height, site + cruise_height_m); the last leg ends
+//            touchdown_overshoot_m below the site, still descending at touchdown_speed_mps, so
+//            that contact is certain
 //   report   outcome, transitions with times and reasons, aborts, the final site; as trace
 //            events, one instant per transition named after the new state
 //   memory   process() allocates nothing: fixed-size plans, a fixed transition log (64;
@@ -85,6 +91,10 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
     double site_clearance_m = 0.4;
     std::int64_t max_aborts = 6;
     double recheck_max_s = 4.0;
+    double guard_m = 1.0;
+    double guard_below_m = 2.5;
+    std::int64_t guard_new_cells = 8;
+    double abort_height_m = 3.0;
     double max_disparity_px = 64.0;  // the disparity stage's search range (num_disparities)
   };
   MissionStage() { update.set_needs_producer_thread(); }
@@ -146,6 +156,11 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
     int safe = 0, unsafe = 0, uncertain = 0, hazard = 0;
   };
   PatchCheck check_patch(const kernels::GridMap* map, const kernels::LandingSite& s) const;
+  // Unsafe cells in the ring guard_m wide around the patch: something walking in shows here
+  // before it reaches the patch, and under the drone.
+  int guard_unsafe(const kernels::GridMap* map, const kernels::LandingSite& s) const;
+  int guard_baseline_ = 0;  // guard_unsafe when the drone came below guard_below_m
+  bool guard_armed_ = false;
   double checkpoint_height(int k) const { return k == 0 ? config_.check_high_m : low_check_m_; }
 
   int checkpoint_ = 0;          // the checkpoint the descent goes to: 0 high, 1 low, 2 ground
