@@ -95,6 +95,8 @@ void MissionStage::declare(ParamTable<Config>& t) {
   t.add("guard_m", &Config::guard_m, "m", "width of the watched ring around the patch", 0, 10);
   t.add("guard_below_m", &Config::guard_below_m, "m",
         "the ring is watched below this height above the site", 0, 50);
+  t.add("guard_tall_m", &Config::guard_tall_m, "m",
+        "the ring counts unsafe cells whose top is this far above the site", 0, 10);
   t.add("guard_new_cells", &Config::guard_new_cells, "cells",
         "new unsafe cells in the ring (since the descent began) that abort it", 1, 10000);
   t.add("abort_height_m", &Config::abort_height_m, "m",
@@ -160,6 +162,12 @@ int MissionStage::guard_unsafe(const kernels::GridMap* map,
     for (std::int32_t x = site.patch.min_x - r; x <= site.patch.max_x + r; ++x) {
       if (x >= site.patch.min_x && x <= site.patch.max_x && y >= site.patch.min_y &&
           y <= site.patch.max_y)
+        continue;
+      // Tall (and so a danger to the drone over the site), unsafe cells only: the map
+      // sharpening near the ground turns low edges into hazards as the drone comes down.
+      kernels::GridMap::Elevation e;
+      if (!map->elevation(x, y, &e) ||
+          e.mean_m + e.top_above_m < site.position_W.z() + config_.guard_tall_m)
         continue;
       const double p = map->probability_safe(x, y);
       n += map->terrain(x, y) == kernels::Terrain::kHazard || p < 0.5;

@@ -28,7 +28,9 @@
 //            The ground reported under the vehicle in any airborne state is landed.
 //   guard    below guard_below_m above the site (where a standing person reaches the drone)
 //            the ring guard_m wide around the patch is watched too: guard_new_cells more
-//            unsafe cells there than when the drone came below that height (someone walking
+//            unsafe cells there standing guard_tall_m above the site (tall enough to reach
+//            the drone; the map sharpening near the ground only adds low ones) than when the
+//            drone came below that height (someone walking
 //            in, who reaches the patch, and the drone, a second later) abort at once
 //   abort    climbs at max_speed_mps to abort_height_m above the site (above a standing
 //            person), then selects again
@@ -91,9 +93,10 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
     double site_clearance_m = 0.4;
     std::int64_t max_aborts = 6;
     double recheck_max_s = 4.0;
-    double guard_m = 1.0;
+    double guard_m = 2.0;
     double guard_below_m = 2.5;
-    std::int64_t guard_new_cells = 8;
+    double guard_tall_m = 0.5;
+    std::int64_t guard_new_cells = 5;
     double abort_height_m = 3.0;
     double max_disparity_px = 64.0;  // the disparity stage's search range (num_disparities)
   };
