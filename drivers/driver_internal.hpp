@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "alight/drivers/simulator.hpp"
+#include "alight/engine/stage.hpp"
 #include "alight/frame.hpp"
 #include "alight/stages/messages.hpp"
 
@@ -17,5 +18,9 @@ std::shared_ptr<TruthMap> to_truth(const GroundTruthMap& g);
 // The simulator's truth on the landing grid, with its whole-patch judge (the simulator must
 // outlive every user of the map: stages ask it in stop()).
 std::shared_ptr<TruthMap> simulator_truth(const Simulator& sim, int plane_radius_cells);
+// What a simulator source does at start: the rig and the truth on the board, and the frame
+// pool's buffers sized for the rig.
+void start_simulator_source(engine::StartContext& sc, const Simulator& sim, int plane_radius_cells,
+                            engine::Output<Frame>& frame);
 
 }  // namespace alight::drivers

@@ -71,6 +71,15 @@ std::shared_ptr<TruthMap> simulator_truth(const Simulator& sim, int plane_radius
   return truth;
 }
 
+void start_simulator_source(engine::StartContext& sc, const Simulator& sim, int plane_radius_cells,
+                            engine::Output<Frame>& frame) {
+  const RigCalibration rig = sim.calibration();
+  sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
+  // The simulator outlives every stop(), where map_report asks the truth's patch judge.
+  sc.board().put<TruthMap>(kBoardGroundTruth, simulator_truth(sim, plane_radius_cells));
+  frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
+}
+
 void init_frame(Frame& f, const RigCalibration& rig) {
   f.left.create(rig.left.height, rig.left.width, CV_8UC1);
   f.right.create(rig.right.height, rig.right.width, CV_8UC1);
@@ -108,13 +117,7 @@ Status SimSourceStage::configure(const Config& c) {
   return Status::ok();
 }
 Status SimSourceStage::start(engine::StartContext& sc) {
-  const RigCalibration rig = sim_->calibration();
-  sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
-  // The simulator outlives every stop(), where map_report asks the truth's patch judge.
-  sc.board().put<TruthMap>(
-      kBoardGroundTruth,
-      simulator_truth(*sim_, static_cast<int>(config_.truth_plane_radius_cells)));
-  frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
+  start_simulator_source(sc, *sim_, static_cast<int>(config_.truth_plane_radius_cells), frame);
   count_ = hover_start_frames_ + sim_->num_frames() + hover_end_frames_;
   if (config_.frames > 0 && static_cast<std::size_t>(config_.frames) < count_)
     count_ = static_cast<std::size_t>(config_.frames);

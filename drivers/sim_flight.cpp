@@ -78,12 +78,7 @@ Status SimFlightStage::configure(const Config& c) {
 }
 
 Status SimFlightStage::start(engine::StartContext& sc) {
-  const RigCalibration rig = sim_->calibration();
-  sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
-  sc.board().put<TruthMap>(
-      kBoardGroundTruth,
-      simulator_truth(*sim_, static_cast<int>(config_.truth_plane_radius_cells)));
-  frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
+  start_simulator_source(sc, *sim_, static_cast<int>(config_.truth_plane_radius_cells), frame);
   return Status::ok();
 }
 

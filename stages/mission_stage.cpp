@@ -209,12 +209,16 @@ bool MissionStage::plan_leg(const Eigen::Vector3d& end, double end_vz, double ma
   // (4 m/s², 30°), sooner than a planned segment at max_accel_mps2 would (a survey at 2 m/s
   // runs 1.5 m from a wall). (A segment whose time the planner stretches instead runs far past
   // its end before it comes back.)
-  cmd_.mode = VehicleCommand::Mode::kHold;
-  cmd_.hold_W = position_;
+  new_command(VehicleCommand::Mode::kHold, position_);
+  return true;
+}
+
+void MissionStage::new_command(VehicleCommand::Mode mode, const Eigen::Vector3d& hold_W) {
+  cmd_.mode = mode;
+  cmd_.hold_W = hold_W;
   cmd_.t0_ns = now_ns_;
   cmd_.yaw_rad = yaw_;
   cmd_.plan_id = ++plan_id_;
-  return true;
 }
 
 bool MissionStage::solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed) {
@@ -227,11 +231,7 @@ bool MissionStage::solve_leg(const Eigen::Vector3d& end, double end_vz, double m
   const Status s = kernels::plan_snap_segment(start, goal, {max_speed, config_.max_accel_mps2, 0.5},
                                               &cmd_.segment, &met);
   if (!s.is_ok()) return false;
-  cmd_.mode = VehicleCommand::Mode::kTrajectory;
-  cmd_.t0_ns = now_ns_;
-  cmd_.yaw_rad = yaw_;
-  cmd_.hold_W = end;
-  cmd_.plan_id = ++plan_id_;
+  new_command(VehicleCommand::Mode::kTrajectory, end);
   return true;
 }
 

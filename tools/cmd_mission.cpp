@@ -71,19 +71,12 @@ int mission_main(int argc, char** argv) {
   a.flag("--json", "print the outcome as JSON", &json);
   if (int rc = a.parse(argc, argv); rc >= 0) return rc;
 
-  engine::GraphSpec spec;
-  Status s = engine::load_graph_file(graph_path, &spec);
   std::vector<std::string> all_sets = {"driver.scenario=" + scenario,
                                        "driver.seed=" + std::to_string(seed)};
   if (!out_dir.empty()) all_sets.push_back("map_report.out_dir=" + out_dir);
   all_sets.insert(all_sets.end(), sets.begin(), sets.end());
-  for (const auto& kv : all_sets)
-    if (s.is_ok()) s = engine::apply_param_override(spec, kv);
-  engine::StageRegistry registry;
-  stages::register_builtin_stages(registry);
-  drivers::register_driver_stages(registry);
   std::unique_ptr<engine::Graph> graph;
-  if (s.is_ok()) s = engine::Graph::build(std::move(spec), registry, &graph);
+  Status s = build_graph_file(graph_path, all_sets, &graph);
   if (!s.is_ok()) {
     std::fprintf(stderr, "alight mission: %s\n", s.message());
     return 1;
@@ -129,6 +122,7 @@ int mission_main(int argc, char** argv) {
     error_m = (f.touchdown_W - mission->target().position_W).head<2>().norm();
   std::uint64_t failures = 0, misses = 0, allocs = 0;
   double map_p50 = 0, map_p99 = 0;
+  std::uint64_t grid_calls = 0;  // map updates: how often the map the mission reads was renewed
   for (const auto& n : summary.nodes) {
     failures += n.failures;
     misses += n.deadline_misses;
@@ -136,12 +130,9 @@ int mission_main(int argc, char** argv) {
     if (n.type == "grid") {
       map_p50 = n.p50_ms;
       map_p99 = n.p99_ms;
+      grid_calls = n.calls;
     }
   }
-  // Map updates per second of flight: how often the map the mission reads was renewed.
-  std::uint64_t grid_calls = 0;
-  for (const auto& n : summary.nodes)
-    if (n.type == "grid") grid_calls = n.calls;
   const double map_rate_hz = f.time_s > 0 ? grid_calls / std::max(f.time_s, 1e-9) : 0.0;
   const bool scored = map_report && map_report->scored();
 

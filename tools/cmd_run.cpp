@@ -61,15 +61,8 @@ int run_main(int argc, char** argv) {
   a.flag("--json", "print the summary as JSON instead of a table", &json);
   if (int rc = a.parse(argc, argv); rc >= 0) return rc;
 
-  engine::GraphSpec spec;
-  Status s = engine::load_graph_file(graph_path, &spec);
-  for (const auto& set : sets)
-    if (s.is_ok()) s = engine::apply_param_override(spec, set);
-  engine::StageRegistry registry;
-  stages::register_builtin_stages(registry);
-  drivers::register_driver_stages(registry);
   std::unique_ptr<engine::Graph> graph;
-  if (s.is_ok()) s = engine::Graph::build(std::move(spec), registry, &graph);
+  Status s = build_graph_file(graph_path, sets, &graph);
   if (!s.is_ok()) {
     std::fprintf(stderr, "alight run: %s\n", s.message());
     return 1;

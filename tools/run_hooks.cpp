@@ -2,7 +2,9 @@
 
 #include <cstdio>
 
+#include "alight/drivers/driver_stages.hpp"
 #include "alight/engine/reporter.hpp"
+#include "alight/stages/builtin.hpp"
 
 namespace alight::tools {
 
@@ -15,6 +17,17 @@ std::string collect_run_reports(engine::Graph& graph, bool json_mode) {
     json += (json.empty() ? "{" : ", ") + std::string("\"") + n->name + "\": " + r->report_json();
   }
   return json.empty() ? json : json + "}";
+}
+
+Status build_graph_file(const std::string& path, const std::vector<std::string>& overrides,
+                        std::unique_ptr<engine::Graph>* out) {
+  engine::GraphSpec spec;
+  ALIGHT_RETURN_IF_ERROR(engine::load_graph_file(path, &spec));
+  for (const auto& kv : overrides) ALIGHT_RETURN_IF_ERROR(engine::apply_param_override(spec, kv));
+  engine::StageRegistry registry;
+  stages::register_builtin_stages(registry);
+  drivers::register_driver_stages(registry);
+  return engine::Graph::build(std::move(spec), registry, out);
 }
 
 }  // namespace alight::tools

@@ -2,7 +2,9 @@
 // map's accuracy, where files were written). Stages that have one implement engine::Reporter.
 #pragma once
 
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "alight/engine/graph.hpp"
 
@@ -11,5 +13,10 @@ namespace alight::tools {
 // Prints each reporting stage's text (table mode) and returns a JSON object of all reports
 // keyed by node name ("" when none).
 std::string collect_run_reports(engine::Graph& graph, bool json_mode);
+
+// Loads a graph file, applies "node.param=value" overrides in order, and builds it with every
+// built-in and driver stage registered.
+Status build_graph_file(const std::string& path, const std::vector<std::string>& overrides,
+                        std::unique_ptr<engine::Graph>* out);
 
 }  // namespace alight::tools

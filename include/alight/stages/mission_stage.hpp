@@ -134,6 +134,8 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   bool plan_leg(const Eigen::Vector3d& end, double end_vz, double max_speed);
   // One segment from the vehicle's state to `end` (plan_leg brakes first when moving).
   bool solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed);
+  // A new plan from now: mode, the point it ends (or holds) at, the current yaw.
+  void new_command(VehicleCommand::Mode mode, const Eigen::Vector3d& hold_W);
   double height_above_site() const { return position_.z() - target_.position_W.z(); }
   bool leg_done() const;
 
