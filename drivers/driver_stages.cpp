@@ -62,13 +62,30 @@ std::shared_ptr<TruthMap> to_truth(const GroundTruthMap& g) {
   return t;
 }
 
-std::shared_ptr<TruthMap> simulator_truth(const Simulator& sim, int plane_radius_cells) {
-  std::shared_ptr<TruthMap> truth = to_truth(sim.ground_truth(0.1, 15.0, 0.05, plane_radius_cells));
-  const Simulator* s = &sim;
-  truth->patch_safe = [s](double x0, double y0, double x1, double y1) {
-    return s->judge_patch(x0, y0, x1, y1).safe;
+namespace {
+std::shared_ptr<TruthMap> simulator_truth_at(const Simulator* sim, int plane_radius_cells,
+                                             double cell_m, double max_slope_deg,
+                                             double max_roughness_m) {
+  std::shared_ptr<TruthMap> truth =
+      to_truth(sim->ground_truth(cell_m, max_slope_deg, max_roughness_m, plane_radius_cells));
+  truth->max_slope_deg = max_slope_deg;
+  truth->max_roughness_m = max_roughness_m;
+  truth->patch_safe = [sim, max_slope_deg, max_roughness_m](double x0, double y0, double x1,
+                                                            double y1) {
+    return sim->judge_patch(x0, y0, x1, y1, max_slope_deg, max_roughness_m).safe;
+  };
+  truth->remake = [sim, plane_radius_cells](double cell, double slope, double roughness) {
+    return std::shared_ptr<const TruthMap>(
+        simulator_truth_at(sim, plane_radius_cells, cell, slope, roughness));
   };
   return truth;
+}
+}  // namespace
+
+// The paper's limits in 0.1 m cells; map_report remakes it when the grid is configured
+// otherwise.
+std::shared_ptr<TruthMap> simulator_truth(const Simulator& sim, int plane_radius_cells) {
+  return simulator_truth_at(&sim, plane_radius_cells, 0.1, 15.0, 0.05);
 }
 
 void start_simulator_source(engine::StartContext& sc, const Simulator& sim, int plane_radius_cells,

@@ -120,6 +120,8 @@ void AssessStage::declare(ParamTable<Config>& t) {
   t.add("beta", &Config::beta, "", "weight of 1 / distance to the nearest unsafe cell", 0, 1);
   t.add("gamma_energy", &Config::gamma_energy, "", "weight of the 3D distance (battery)", 0, 1);
   t.add("j_un_cap_m", &Config::j_un_cap_m, "m", "J_un saturates here", 0.1, 100);
+  t.add("min_clearance_m", &Config::min_clearance_m, "m",
+        "a site's least distance to an unsafe or unknown cell (0 = the patch alone)", 0, 100);
 }
 Status AssessStage::configure(const Config& c) {
   config_ = c;
@@ -135,6 +137,7 @@ Status AssessStage::start(engine::StartContext& sc) {
   a.beta = config_.beta;
   a.gamma_energy = config_.gamma_energy;
   a.j_un_cap_m = config_.j_un_cap_m;
+  a.min_clearance_m = config_.min_clearance_m;
   return assessor_.configure(map.get(), a);
 }
 Status AssessStage::process(engine::Context&) {
@@ -194,6 +197,24 @@ Status MapReportStage::start(engine::StartContext& sc) {
   ALIGHT_RETURN_IF_ERROR(sc.board().require("grid_map", "the grid stage", &map));
   map_ = map.get();
   truth_ = sc.board().get<TruthMap>(kBoardGroundTruth);
+  if (truth_) {
+    // Score the grid against the truth of its own cells and its own definition of safe.
+    const kernels::GridMap::Config& g = map_->config();
+    const bool same_cells = std::fabs(truth_->cell_m - g.cell_size_m) < 1e-9;
+    const bool same_limits = std::fabs(truth_->max_slope_deg - g.terrain.max_slope_deg) < 1e-9 &&
+                             std::fabs(truth_->max_roughness_m - g.terrain.max_roughness_m) < 1e-9;
+    if ((!same_cells || !same_limits) && truth_->remake) {
+      truth_ = truth_->remake(g.cell_size_m, g.terrain.max_slope_deg, g.terrain.max_roughness_m);
+    } else if (!same_cells) {
+      // A recorded truth cannot be re-judged; scoring it cell by cell would mean nothing.
+      std::fprintf(stderr,
+                   "map_report: the ground truth is in %g m cells, the grid's are %g m: the map "
+                   "is not scored (set grid.cell_size_m to %g to score it)\n",
+                   truth_->cell_m, g.cell_size_m, truth_->cell_m);
+      not_scored_ = "the ground truth's cells differ from the grid's";
+      truth_.reset();
+    }
+  }
   std::error_code ec;
   std::filesystem::create_directories(config_.out_dir, ec);
   if (ec)
@@ -268,6 +289,7 @@ void MapReportStage::score_against_truth(std::vector<std::int64_t>* false_safe) 
   // The same patches judged whole on the true surface, each distinct patch once.
   unsafe_patches_ = distinct_patches_ = -1;
   if (t.patch_safe) {
+    const double cell = map_->config().cell_size_m;  // the patches are grid cells
     std::vector<kernels::CellBox> seen;
     for (const auto& c : chosen_sites_) {
       const kernels::CellBox& b = c.site.patch;
@@ -277,8 +299,8 @@ void MapReportStage::score_against_truth(std::vector<std::int64_t>* false_safe) 
     distinct_patches_ = static_cast<std::int64_t>(seen.size());
     unsafe_patches_ = 0;
     for (const kernels::CellBox& b : seen)
-      unsafe_patches_ += t.patch_safe(b.min_x * t.cell_m, b.min_y * t.cell_m,
-                                      (b.max_x + 1) * t.cell_m, (b.max_y + 1) * t.cell_m)
+      unsafe_patches_ += t.patch_safe(b.min_x * cell, b.min_y * cell, (b.max_x + 1) * cell,
+                                      (b.max_y + 1) * cell)
                              ? 0
                              : 1;
   }
@@ -356,6 +378,8 @@ std::string MapReportStage::report_text() const {
     if (unsafe_patches_ >= 0)
       os << "chosen patches judged whole on the true surface (slope, roughness, obstacles): "
          << unsafe_patches_ << " unsafe of " << distinct_patches_ << " distinct\n";
+  } else if (!not_scored_.empty()) {
+    os << "map not scored: " << not_scored_ << "\n";
   }
   if (terrain_.enabled) {
     char buf[400];
@@ -392,6 +416,8 @@ std::string MapReportStage::report_json() const {
     if (unsafe_patches_ >= 0)
       os << ", \"distinct_chosen_patches\": " << distinct_patches_
          << ", \"unsafe_chosen_patches_whole\": " << unsafe_patches_;
+  } else if (!not_scored_.empty()) {
+    os << ", \"not_scored\": \"" << not_scored_ << "\"";
   }
   if (terrain_.enabled)
     os << ", \"terrain\": {\"cells_with_height\": " << terrain_.with_height

@@ -58,6 +58,10 @@ Status Assessor::configure(const GridMap* grid, const Config& c) {
   if (!(cap_cells >= 1.0) || cap_cells * cap_cells > 65000.0)
     return Status::make(StatusCode::kOutOfRange,
                         "assess: j_un_cap_m: must be in [1, 254] cells, got %g m", c.j_un_cap_m);
+  if (!(c.min_clearance_m >= 0.0) || c.min_clearance_m > c.j_un_cap_m)
+    return Status::make(StatusCode::kOutOfRange,
+                        "assess: min_clearance_m: must be in [0, j_un_cap_m = %g] m, got %g",
+                        c.j_un_cap_m, c.min_clearance_m);
   const double k = std::ceil(c.patch_scale * c.drone_diameter_m / cell - 1e-6);
   if (k < 1.0 || k > 255.0)
     return Status::make(StatusCode::kOutOfRange, "assess: patch side of %g cells is out of range",
@@ -73,6 +77,8 @@ Status Assessor::configure(const GridMap* grid, const Config& c) {
   cap_cells_ = static_cast<int>(std::ceil(cap_cells - 1e-9));
   cap_sq_ = static_cast<std::uint16_t>(std::ceil(cap_cells * cap_cells - 1e-9));
   reach_ = std::max(cap_cells_, half_);
+  const double min_cells = c.min_clearance_m / cell;
+  min_sq_ = static_cast<float>(min_cells * min_cells - 1e-6);
 
   inv_j_un_.assign(cap_sq_ + 1, std::numeric_limits<double>::infinity());
   for (int v = 1; v <= cap_sq_; ++v)
@@ -233,7 +239,7 @@ void Assessor::process_box(const CellBox& changed) {
           const int x0 = x - w2.min_x - half_;
           const std::int32_t bad = bottom[x0 + k] - bottom[x0] - top[x0 + k] + top[x0];
           std::uint16_t v = 0;
-          if (bad == 0) {
+          if (bad == 0 && dist[x] >= min_sq_) {
             const float d = dist[x];
             v = d >= static_cast<float>(cap_sq_) ? cap_sq_
                                                  : static_cast<std::uint16_t>(std::lround(d));

@@ -11,6 +11,7 @@
 #include "alight/drivers/driver_stages.hpp"
 #include "alight/engine/graph.hpp"
 #include "alight/engine/runtime.hpp"
+#include "../../drivers/driver_internal.hpp"
 #include "sim_test_util.hpp"
 
 namespace alight::drivers {
@@ -247,6 +248,27 @@ TEST(DriverStages, SimSourceHoversAtBothEndsOfThePath) {
   // A path frame in the middle differs from both ends (the drone moved).
   ASSERT_TRUE(r->read(start + path_frames / 2, f).is_ok());
   EXPECT_GT(cv::norm(f.depth, first.depth, cv::NORM_INF), 0.05);
+}
+
+// The simulator's truth follows the grid it scores: other cells and limits give the truth of
+// that definition of safe, cell for cell what ground_truth() computes.
+TEST(DriverStages, SimulatorTruthIsRemadeInTheGridsCellsAndLimits) {
+  std::unique_ptr<Simulator> sim;
+  ASSERT_TRUE(Simulator::create(testing::recording_scenario(), &sim).is_ok());
+  const std::shared_ptr<TruthMap> base = simulator_truth(*sim, 1);
+  ASSERT_TRUE(base && base->remake);
+  EXPECT_DOUBLE_EQ(base->cell_m, 0.1);
+  const std::shared_ptr<const TruthMap> fine = base->remake(0.05, 10.0, 0.03);
+  ASSERT_TRUE(fine);
+  EXPECT_DOUBLE_EQ(fine->cell_m, 0.05);
+  EXPECT_DOUBLE_EQ(fine->max_slope_deg, 10.0);
+  EXPECT_DOUBLE_EQ(fine->max_roughness_m, 0.03);
+  EXPECT_NEAR(fine->cols, 2 * base->cols, 2);
+  const GroundTruthMap ref = sim->ground_truth(0.05, 10.0, 0.03, 1);
+  ASSERT_EQ(fine->safe.size(), ref.safe.size());
+  EXPECT_TRUE(fine->safe == ref.safe);
+  ASSERT_TRUE(fine->patch_safe);
+  EXPECT_TRUE(fine->remake);
 }
 
 }  // namespace

@@ -92,6 +92,24 @@ TEST_F(AssessTest, JunIsTheEuclideanDistanceToTheNearestBadCell) {
   EXPECT_NEAR(assessor.evaluate({150, 50}, Eigen::Vector3d::Zero()).j_un_m, 2.0, 1e-12);
 }
 
+TEST_F(AssessTest, ClearanceKeepsSitesAwayFromBadCells) {
+  fill(grid, 0, 0, 99, 99, safe);
+  ASSERT_TRUE(grid.set_cell(53, 54, unsafe, 0));  // a person's cell, say
+  Assessor::Config c;
+  c.min_clearance_m = 0.6;
+  ASSERT_TRUE(assessor.configure(&grid, c));
+  assessor.recompute_all();
+  EXPECT_FALSE(assessor.evaluate({50, 50}, Eigen::Vector3d::Zero()).found);  // 0.5 m away
+  EXPECT_TRUE(assessor.evaluate({53, 60}, Eigen::Vector3d::Zero()).found);   // 0.6 m away
+  // The drone right above the bad cell lands at least 0.6 m from it, not next to it.
+  const LandingSite s = assessor.best(Eigen::Vector3d(5.35, 5.45, 2.0));
+  ASSERT_TRUE(s.found);
+  EXPECT_GE(s.j_un_m, 0.6 - 1e-12);
+  EXPECT_GE(std::hypot(s.centre.x - 53, s.centre.y - 54), 6.0 - 1e-9);
+  c.min_clearance_m = 2.5;  // beyond the cap: refused
+  EXPECT_FALSE(assessor.configure(&grid, c));
+}
+
 TEST_F(AssessTest, UnknownCellInsideBlocksPatches) {
   fill(grid, 0, 0, 20, 20, safe);
   ASSERT_TRUE(grid.set_cell(10, 10, GridMap::kUnknownLogOdds, 0));
@@ -164,6 +182,7 @@ TEST_F(AssessTest, EnergyTermPrefersTheLowerSite) {
 // ---- incremental against brute force ----
 
 struct Reference {
+  int min_sq = 0;  // min_clearance², cells²
   std::uint16_t value(const GridMap& g, int k, int cap, std::uint16_t cap_sq, int x, int y) {
     const int h = k / 2;
     for (int j = y - h; j < y - h + k; ++j)
@@ -173,6 +192,7 @@ struct Reference {
     for (int j = y - cap; j <= y + cap; ++j)
       for (int i = x - cap; i <= x + cap; ++i)
         if (!g.is_safe(i, j)) best = std::min(best, (i - x) * (i - x) + (j - y) * (j - y));
+    if (best < min_sq) return 0;
     return static_cast<std::uint16_t>(std::min<int>(best, cap_sq));
   }
 };
@@ -193,6 +213,8 @@ void random_frame(std::mt19937& rng, float cx, float cy, std::vector<float>* saf
 void check_against_reference(const GridMap& grid, Assessor& inc, const Assessor::Config& cfg,
                              std::mt19937& rng, int step) {
   Reference ref;
+  ref.min_sq = static_cast<int>(
+      std::lround(std::pow(cfg.min_clearance_m / grid.config().cell_size_m, 2)));
   const int k = inc.patch_cells(), cap = inc.cap_cells();
   const double cap_cells = cfg.j_un_cap_m / grid.config().cell_size_m;
   const auto cap_sq = static_cast<std::uint16_t>(std::ceil(cap_cells * cap_cells - 1e-9));
@@ -290,6 +312,13 @@ TEST(AssessIncremental, EqualsFullRecomputationDefaultCapAndSparseDeltas) {
   c.j_un_cap_m = 1.25;     // not a whole number of cells: cap² = 156.25 → 157
   c.max_chunk_cells = 64;  // the sparse 158-cell deltas take the per-tile path
   run_random_sequence(c, 99, true);
+}
+
+TEST(AssessIncremental, EqualsFullRecomputationWithAClearance) {
+  Assessor::Config c;
+  c.j_un_cap_m = 1.2;
+  c.min_clearance_m = 0.5;  // (3, 4) cells: a Euclidean, not a square, margin
+  run_random_sequence(c, 31, false, true);
 }
 
 TEST(AssessIncremental, EqualsFullRecomputationWithIsolatedObstacles) {

@@ -10,7 +10,10 @@
 //            centre cell c and covers cells [c − k/2, c − k/2 + k) on both axes (integer k/2;
 //            for odd k the centre cell's centre is the patch centre).
 //   Rule     a patch is a candidate iff every cell is safe (p ≥ 0.95; unknown is never safe),
-//            counted in O(1) per patch with a summed-area table of "bad" cells.
+//            counted in O(1) per patch with a summed-area table of "bad" cells, and its J_un
+//            is at least min_clearance_m (0 = no more than the patch itself: the paper's rule).
+//            The clearance keeps a touchdown away from what the map calls unsafe or has not
+//            seen, whatever α and β trade: a person next to the patch, an unseen edge.
 //   Terms    J_d  = 2D distance from the patch centre to the drone [m].
 //            J_un = distance from the centre cell to the nearest bad (unsafe or unknown) cell,
 //                   centre to centre [m], by an exact Felzenszwalb–Huttenlocher EDT, capped at
@@ -76,6 +79,7 @@ class Assessor {
     double beta = 0.35;                  // weight of 1 / J_un
     double gamma_energy = 0.0;           // weight of the 3D distance (battery) term; 0 = off
     double j_un_cap_m = 2.0;             // J_un saturates here; bounds the incremental window
+    double min_clearance_m = 0.0;        // a candidate's least J_un; 0 = off, ≤ j_un_cap_m
     std::int32_t max_chunk_cells = 160;  // largest delta box side recomputed in one window
   };
 
@@ -137,6 +141,7 @@ class Assessor {
   Config config_;
   int patch_k_ = 5, half_ = 2, cap_cells_ = 20, reach_ = 20;
   std::uint16_t cap_sq_ = 400;
+  float min_sq_ = 0.0f;  // min_clearance_m², cells²; a centre closer to a bad cell is no candidate
   double cell_m_ = 0.1;
   std::vector<double> inv_j_un_;  // β / J_un per layer value
   std::unique_ptr<std::uint16_t[]> layer_;

@@ -72,7 +72,8 @@ class GridStage final : public engine::Stage {
 //   inputs:  update (GridUpdate; must run on the grid's thread)
 //   outputs: site (Site, published whenever the best site changes)
 //   params:  drone_diameter_m (0.27), patch_scale (1.85), alpha (0.65), beta (0.35),
-//            gamma_energy (0, off), j_un_cap_m (2.0)
+//            gamma_energy (0, off), j_un_cap_m (2.0), min_clearance_m (0: every safe patch is a
+//            candidate; > 0: its centre must be that clear of unsafe and unknown cells)
 //   report:  the final site and its cost terms
 class AssessStage final : public engine::Stage, public engine::Reporter {
  public:
@@ -83,6 +84,7 @@ class AssessStage final : public engine::Stage, public engine::Reporter {
     double beta = 0.35;
     double gamma_energy = 0.0;
     double j_un_cap_m = 2.0;
+    double min_clearance_m = 0.0;
   };
   AssessStage() { update.set_needs_producer_thread(); }
   static void declare(engine::ParamTable<Config>& t);
@@ -173,6 +175,7 @@ class MapReportStage final : public engine::Stage, public engine::Reporter {
   Eigen::Vector3d drone_W_ = Eigen::Vector3d::Zero();
   kernels::MapScore score_;
   bool scored_ = false;
+  std::string not_scored_;  // why a ground truth on the board was not scored
   std::int64_t false_safe_in_patch_ = -1;
   // Distinct chosen patches, and those that fail judged whole (TruthMap::patch_safe); -1 when
   // the truth cannot judge patches (recorded datasets).

@@ -74,12 +74,20 @@ struct GridUpdate {
 // (ix0 + c, iy0 + rows - 1 - r) is at row r, column c (north up), 1 = safe.
 struct TruthMap {
   double cell_m = 0.1;
+  double max_slope_deg = 15.0;    // the limits the truth was judged with
+  double max_roughness_m = 0.05;
   std::int32_t ix0 = 0, iy0 = 0, cols = 0, rows = 0;
   std::vector<std::uint8_t> safe;
   // When the world itself is known (the simulator): judges a whole patch [x0, x1) × [y0, y1)
-  // in W on the true surface, with one plane and the paper's limits
+  // in W on the true surface, with one plane and this truth's limits
   // (drivers::Simulator::judge_patch). Empty for recorded datasets. Not for the hot path.
   std::function<bool(double x0_m, double y0_m, double x1_m, double y1_m)> patch_safe;
+  // When the world itself is known: the same truth judged in other cells and limits (a grid
+  // configured with its own cell_size_m, max_slope_deg, max_roughness_m is scored against the
+  // truth of its own definition of safe). Empty for recorded datasets, whose truth is fixed.
+  std::function<std::shared_ptr<const TruthMap>(double cell_m, double max_slope_deg,
+                                                double max_roughness_m)>
+      remake;
   bool safe_at_cell(std::int32_t ix, std::int32_t iy) const {
     const std::int32_t c = ix - ix0, r = iy0 + rows - 1 - iy;
     return c >= 0 && r >= 0 && c < cols && r < rows && safe[static_cast<std::size_t>(r) * cols + c];
