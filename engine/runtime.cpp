@@ -21,6 +21,17 @@ namespace {
 constexpr int kDegradeRecoveryCalls = 8;
 }  // namespace
 
+bool lock_process_memory(std::string* why) {
+#ifdef MCL_ONFAULT
+  if (mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0) return true;
+  if (why) *why = std::string("mlockall: ") + std::strerror(errno);
+#else
+  // Locking without MCL_ONFAULT would commit the real-time heap's whole reservation.
+  if (why) *why = "mlockall: MCL_ONFAULT is not available on this system";
+#endif
+  return false;
+}
+
 Runtime::~Runtime() {
   request_stop();
   for (auto& ts : thread_states_) ts->group.wake->notify();
@@ -83,9 +94,8 @@ Status Runtime::run(const RunOptions& options, const std::atomic<bool>* external
       for (Edge* e : out->edges()) e->producer_wake = own;
   }
 
-  if (options_.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
-    warn(std::string("mlockall failed (") + std::strerror(errno) +
-         "); memory may page. Run with CAP_IPC_LOCK to lock it.");
+  if (std::string why; options_.lock_memory && !lock_process_memory(&why))
+    warn("memory not locked: " + why + "; memory may page. Run with CAP_IPC_LOCK to lock it.");
 
   if (!options_.trace_path.empty()) {
     trace_ = std::make_unique<Trace>();

@@ -1,17 +1,21 @@
 // The real-time heap (engine/alloc_counter/rt_heap.hpp) on its own, and through the replaced C
 // allocator inside a process() call.
 #include <gtest/gtest.h>
+#include <sys/mman.h>
 
 #include <atomic>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <random>
+#include <string>
 #include <thread>
 #include <vector>
 
 #include "../../engine/alloc_counter/rt_heap.hpp"
 #include "alight/engine/alloc_counter.hpp"
+#include "alight/engine/runtime.hpp"
 
 namespace {
 
@@ -198,6 +202,38 @@ TEST(RtHeap, CAllocatorInsideProcessKeepsEveryContract) {
   }).join();
   std::free(nullptr);
   EXPECT_TRUE(alight_alloc_rt_heap_on());
+}
+
+std::int64_t resident_kib() {
+  std::ifstream f("/proc/self/status");
+  std::string key;
+  for (std::int64_t v = 0; f >> key;) {
+    if (key == "VmRSS:") return (f >> v) ? v : -1;
+    f.ignore(1 << 12, '\n');
+  }
+  return -1;
+}
+
+// --mlock and the real-time heap together: memory locked from then on must not commit a large
+// MAP_NORESERVE reservation (the heap's, mapped lazily inside process()) when it is mapped;
+// only the pages touched are resident. Needs CAP_IPC_LOCK or a large RLIMIT_MEMLOCK.
+TEST(RtHeap, LockedMemoryDoesNotCommitTheHeapsReservation) {
+  if (kSanitizerBuild) GTEST_SKIP() << "sanitizer build: shadow memory, and no real-time heap";
+  std::string why;
+  if (!alight::engine::lock_process_memory(&why)) GTEST_SKIP() << "cannot lock memory: " << why;
+  const std::int64_t before = resident_kib();
+  constexpr std::size_t kReserve = std::size_t{1} << 30;  // 1 GiB, as one size class's slice
+  void* p = mmap(nullptr, kReserve, PROT_READ | PROT_WRITE,
+                 MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+  const std::int64_t after_map = resident_kib();
+  if (p != MAP_FAILED) static_cast<volatile char*>(p)[12345] = 1;
+  const std::int64_t after_touch = resident_kib();
+  if (p != MAP_FAILED) munmap(p, kReserve);
+  munlockall();
+  ASSERT_NE(p, MAP_FAILED);
+  ASSERT_GE(before, 0);
+  EXPECT_LT(after_map - before, 64 * 1024) << "KiB committed by mapping 1 GiB";
+  EXPECT_LT(after_touch - before, 64 * 1024) << "KiB resident after touching one page";
 }
 
 }  // namespace

@@ -33,7 +33,7 @@ struct RunOptions {
   double duration_s = 0.0;          // stop after this long; 0 = no limit
   std::string trace_path;           // empty = tracing off
   std::int64_t warmup_frames = 10;  // allocation counting starts once a sink saw this frame
-  bool lock_memory = false;         // mlockall(MCL_CURRENT | MCL_FUTURE)
+  bool lock_memory = false;         // lock_process_memory() before start()
   bool rt_heap = true;              // allocations inside process() go to the real-time heap
   bool single_thread = false;       // run every node on one thread (overrides thread groups)
   double watchdog_factor = 10.0;    // a call longer than factor x deadline is reported as stuck
@@ -101,6 +101,15 @@ struct RunSummary {
   std::string to_table() const;
   std::string to_json() const;
 };
+
+// Locks the process's memory in RAM, now and for every later mapping, page by page as each
+// is first touched: mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT). Without MCL_ONFAULT the
+// kernel would commit and lock every page of a mapping when it is made, and the real-time
+// heap's address-space reservation (tens of GiB, MAP_NORESERVE, mapped on the first
+// allocation inside process()) would be committed whole. The pages the warm-up frames touch
+// are then resident and never paged out; untouched address space costs nothing. Returns
+// false and says why (no CAP_IPC_LOCK, RLIMIT_MEMLOCK, a kernel before 4.4) when it cannot.
+bool lock_process_memory(std::string* why);
 
 class Runtime {
  public:
