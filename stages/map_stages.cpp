@@ -299,10 +299,10 @@ void MapReportStage::score_against_truth(std::vector<std::int64_t>* false_safe) 
     distinct_patches_ = static_cast<std::int64_t>(seen.size());
     unsafe_patches_ = 0;
     for (const kernels::CellBox& b : seen)
-      unsafe_patches_ += t.patch_safe(b.min_x * cell, b.min_y * cell, (b.max_x + 1) * cell,
-                                      (b.max_y + 1) * cell)
-                             ? 0
-                             : 1;
+      unsafe_patches_ +=
+          t.patch_safe(b.min_x * cell, b.min_y * cell, (b.max_x + 1) * cell, (b.max_y + 1) * cell)
+              ? 0
+              : 1;
   }
 }
 void MapReportStage::summarize_terrain() {

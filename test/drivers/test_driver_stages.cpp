@@ -7,11 +7,11 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../../drivers/driver_internal.hpp"
 #include "alight/drivers/dataset.hpp"
 #include "alight/drivers/driver_stages.hpp"
 #include "alight/engine/graph.hpp"
 #include "alight/engine/runtime.hpp"
-#include "../../drivers/driver_internal.hpp"
 #include "sim_test_util.hpp"
 
 namespace alight::drivers {

@@ -213,8 +213,8 @@ void random_frame(std::mt19937& rng, float cx, float cy, std::vector<float>* saf
 void check_against_reference(const GridMap& grid, Assessor& inc, const Assessor::Config& cfg,
                              std::mt19937& rng, int step) {
   Reference ref;
-  ref.min_sq = static_cast<int>(
-      std::lround(std::pow(cfg.min_clearance_m / grid.config().cell_size_m, 2)));
+  ref.min_sq =
+      static_cast<int>(std::lround(std::pow(cfg.min_clearance_m / grid.config().cell_size_m, 2)));
   const int k = inc.patch_cells(), cap = inc.cap_cells();
   const double cap_cells = cfg.j_un_cap_m / grid.config().cell_size_m;
   const auto cap_sq = static_cast<std::uint16_t>(std::ceil(cap_cells * cap_cells - 1e-9));

@@ -74,7 +74,7 @@ struct GridUpdate {
 // (ix0 + c, iy0 + rows - 1 - r) is at row r, column c (north up), 1 = safe.
 struct TruthMap {
   double cell_m = 0.1;
-  double max_slope_deg = 15.0;    // the limits the truth was judged with
+  double max_slope_deg = 15.0;  // the limits the truth was judged with
   double max_roughness_m = 0.05;
   std::int32_t ix0 = 0, iy0 = 0, cols = 0, rows = 0;
   std::vector<std::uint8_t> safe;
