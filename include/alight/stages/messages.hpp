@@ -64,6 +64,10 @@ struct Evidence {
 
 // What one frame changed in the map. `map` points into the grid stage: read it only on the
 // grid's thread (the input port enforces that).
+// The map after one update. `map` is the grid stage's live map, not a copy: a reader may use it
+// only inside its process() on the grid's thread, where no update can run at the same time.
+// Inputs that read it declare set_needs_producer_thread(), and the graph refuses a layout that
+// puts them on another thread (test/stages/test_map_contract.cpp).
 struct GridUpdate {
   kernels::GridDelta delta;
   const kernels::GridMap* map = nullptr;
