@@ -1,6 +1,7 @@
 # One GoogleTest program per folder; ctest labels are the program names.
 alight_test_dir(test_engine ${CMAKE_CURRENT_SOURCE_DIR}/engine alight_engine alight_engine_testing alight_alloc_counter)
-alight_test_dir(test_kernels ${CMAKE_CURRENT_SOURCE_DIR}/kernels alight_kernels alight_cloud_io)
+alight_test_dir(test_kernels ${CMAKE_CURRENT_SOURCE_DIR}/kernels alight_kernels alight_cloud_io
+  alight_alloc_counter)
 if(ALIGHT_CORE_ONLY)
   return()
 endif()

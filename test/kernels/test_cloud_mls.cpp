@@ -113,6 +113,9 @@ TEST(MovingLeastSquares, FarFromOriginKeepsPrecision) {
 }
 
 TEST(MovingLeastSquares, ParallelEqualsSerial) {
+#ifndef ALIGHT_HAVE_TBB
+  GTEST_SKIP() << "built without oneTBB: there is no parallel path to compare";
+#endif
   auto in = testing::noisy_sphere({0, 0, 0}, 1.0, 30000, 0.01, 6);
   MovingLeastSquares a, b;
   ASSERT_TRUE(a.configure({.search_radius_m = 0.05}, in.size()).is_ok());

@@ -93,6 +93,9 @@ TEST(StatisticalOutlierRemoval, DegenerateInputs) {
 }
 
 TEST(StatisticalOutlierRemoval, ParallelEqualsSerial) {
+#ifndef ALIGHT_HAVE_TBB
+  GTEST_SKIP() << "built without oneTBB: there is no parallel path to compare";
+#endif
   auto cloud = testing::noisy_sphere({0, 0, 0}, 1.0, 60000, 0.01, 9);
   StatisticalOutlierRemoval a, b;
   ASSERT_TRUE(a.configure({.mean_k = 20}, cloud.size()).is_ok());

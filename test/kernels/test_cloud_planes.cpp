@@ -74,11 +74,37 @@ TEST(RansacPlanes, AxisConstraintAcceptsOnlyLevelPlanes) {
   EXPECT_NEAR(free.planes()[0].slope_rad / kDeg, 30.0, 0.5);
 }
 
-TEST(RansacPlanes, SameSeedSameResultAndParallelEqualsSerial) {
+PointCloud plane_and_sphere() {
   auto cloud = testing::noisy_plane({0, 0, 1}, {0.1, 0.2, 1}, 3.0, 150000, 0.01, 9);
   testing::append(cloud, testing::noisy_sphere({0, 0, 1.5}, 0.4, 50000, 0.0, 10));
+  return cloud;
+}
+
+TEST(RansacPlanes, SameSeedSameResult) {
+  const PointCloud cloud = plane_and_sphere();
+  const RansacPlaneConfig cfg{.distance_threshold_m = 0.02, .max_planes = 2, .seed = 77};
+  RansacPlanes a, b;
+  ASSERT_TRUE(a.configure(cfg, cloud.size()).is_ok());
+  ASSERT_TRUE(b.configure(cfg, cloud.size()).is_ok());
+  ASSERT_TRUE(a.run(cloud).is_ok());
+  ASSERT_TRUE(b.run(cloud).is_ok());
+  ASSERT_TRUE(b.run(cloud).is_ok());  // a rerun reproduces too
+  ASSERT_EQ(a.planes().size(), 2u);
+  ASSERT_EQ(a.planes().size(), b.planes().size());
+  for (std::size_t i = 0; i < a.planes().size(); ++i) {
+    EXPECT_EQ(a.planes()[i].inlier_count, b.planes()[i].inlier_count);
+    EXPECT_EQ(a.planes()[i].normal, b.planes()[i].normal);
+  }
+  EXPECT_EQ(a.assignment(), b.assignment());
+}
+
+TEST(RansacPlanes, ParallelEqualsSerial) {
+#ifndef ALIGHT_HAVE_TBB
+  GTEST_SKIP() << "built without oneTBB: there is no parallel path to compare";
+#endif
+  const PointCloud cloud = plane_and_sphere();
   RansacPlaneConfig cfg{.distance_threshold_m = 0.02, .max_planes = 2, .seed = 77};
-  RansacPlanes a, b, c;
+  RansacPlanes a, b;
   ASSERT_TRUE(a.configure(cfg, cloud.size()).is_ok());
   cfg.use_parallel = true;
   ASSERT_TRUE(b.configure(cfg, cloud.size()).is_ok());

@@ -5,6 +5,7 @@
 #include <map>
 #include <tuple>
 
+#include "alight/engine/alloc_counter.hpp"
 #include "alight/kernels/cloud_io.hpp"
 #include "alight/kernels/voxel_grid.hpp"
 #include "test_cloud_util.hpp"
@@ -129,6 +130,9 @@ TEST(VoxelGrid, UtmCoordinatesStayInTheirVoxel) {
 }
 
 TEST(VoxelGrid, ParallelEqualsSerial) {
+#ifndef ALIGHT_HAVE_TBB
+  GTEST_SKIP() << "built without oneTBB: there is no parallel path to compare";
+#endif
   auto in = testing::noisy_sphere({0, 0, 2}, 1.0, 200000, 0.02, 3);
   VoxelGrid a, b;
   ASSERT_TRUE(a.configure({.leaf_size_m = {0.02f, 0.02f, 0.02f}}, in.size()).is_ok());
@@ -151,9 +155,13 @@ TEST(VoxelGrid, NoAllocationOnceWarm) {
   ASSERT_TRUE(vg.run(in, out).is_ok());
   const float* data = out.x.data();
   const std::size_t cap = out.capacity();
+  const std::uint64_t before = engine::alloc_total();
   ASSERT_TRUE(vg.run(in, out).is_ok());
+  const std::uint64_t allocations = engine::alloc_total() - before;
   EXPECT_EQ(out.x.data(), data);  // the buffer was reused, not reallocated
   EXPECT_EQ(out.capacity(), cap);
+  if (!engine::alloc_counter_available()) GTEST_SKIP() << "allocation counter not linked";
+  EXPECT_EQ(allocations, 0u) << "heap allocations in a warm run";
 }
 
 TEST(VoxelGrid, PclGoldenBunnyLeaf002Gives103Points) {
