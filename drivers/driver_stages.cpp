@@ -180,9 +180,19 @@ ReplaySourceStage::~ReplaySourceStage() {
 }
 
 void ReplaySourceStage::declare(ParamTable<Config>& t) {
-  t.add("dataset", &Config::dataset, "dataset directory (EuRoC/ASL layout, see dataset.hpp)");
+  t.add("dataset", &Config::dataset,
+        "dataset directory: alight's layout or an unmodified EuRoC mav0 folder (dataset.hpp)");
   t.add("prefetch", &Config::prefetch, "frames",
         "frames the prefetch thread decodes ahead of the graph", 1, 64);
+  t.add("poses", &Config::poses,
+        "dataset: the dataset's poses (required); none: every frame at T_W_B = identity, for "
+        "a rig that does not move",
+        {"dataset", "none"});
+  t.add("calibration", &Config::calibration,
+        "a calibration instead of the dataset's: Kalibr camchain.yaml, or the left camera's "
+        "EuRoC sensor.yaml / ROS camera_info (with calibration_right)");
+  t.add("calibration_right", &Config::calibration_right,
+        "the right camera's EuRoC sensor.yaml / ROS camera_info");
 }
 Status ReplaySourceStage::configure(const Config& c) {
   config_ = c;
@@ -190,7 +200,53 @@ Status ReplaySourceStage::configure(const Config& c) {
     return Status(StatusCode::kInvalidArgument, "dataset: a directory is needed");
   if (c.prefetch < 1 || c.prefetch > 64)
     return Status(StatusCode::kOutOfRange, "prefetch: must be in [1, 64]");
-  return DatasetReader::open(c.dataset, &reader_);
+  DatasetReadOptions o;
+  o.poses_none = c.poses == "none";
+  o.calibration = c.calibration;
+  o.calibration_right = c.calibration_right;
+  ALIGHT_RETURN_IF_ERROR(DatasetReader::open(c.dataset, o, &reader_));
+  if (reader_->num_frames() == 0)
+    return Status::make(StatusCode::kInvalidArgument,
+                        "%s: no frame to replay (%zu without cam1, %zu outside the poses' time "
+                        "range)",
+                        reader_->dir().c_str(), reader_->skipped_without_right(),
+                        reader_->skipped_outside_poses());
+  return Status::ok();
+}
+
+std::string ReplaySourceStage::report_text() const {
+  if (!reader_) return {};
+  std::string s = "replay: " + reader_->dir() + " (" +
+                  (reader_->layout() == DatasetLayout::kEuroc ? "EuRoC" : "alight") +
+                  " layout), calibration " + reader_->calibration_source() +
+                  (reader_->rectifies() ? ", rectified at start" : "") + "\n";
+  s += "  frames: " + std::to_string(reader_->num_frames()) + " replayed, " +
+       std::to_string(bad_frames()) + " unreadable, " +
+       std::to_string(reader_->skipped_without_right()) + " without a cam1 image, " +
+       std::to_string(reader_->skipped_outside_poses()) +
+       " outside the poses' time range (skipped)\n";
+  s += reader_->poses_none()
+           ? "  poses: NONE (poses=none): every frame at T_W_B = identity, a rig that does not "
+             "move\n"
+           : "  poses: " + std::to_string(reader_->poses().size()) + " from the dataset\n";
+  return s;
+}
+
+std::string ReplaySourceStage::report_json() const {
+  if (!reader_) return "null";
+  std::string dir;
+  for (char ch : reader_->dir()) {
+    if (ch == '"' || ch == '\\') dir += '\\';
+    if (static_cast<unsigned char>(ch) >= 0x20) dir += ch;
+  }
+  return std::string("{\"dataset\": \"") + dir + "\", \"layout\": \"" +
+         (reader_->layout() == DatasetLayout::kEuroc ? "euroc" : "alight") +
+         "\", \"rectified_at_start\": " + (reader_->rectifies() ? "true" : "false") +
+         ", \"frames\": " + std::to_string(reader_->num_frames()) +
+         ", \"bad_frames\": " + std::to_string(bad_frames()) +
+         ", \"skipped_without_right\": " + std::to_string(reader_->skipped_without_right()) +
+         ", \"skipped_outside_poses\": " + std::to_string(reader_->skipped_outside_poses()) +
+         ", \"poses\": \"" + (reader_->poses_none() ? "none" : "dataset") + "\"}";
 }
 Status ReplaySourceStage::start(engine::StartContext& sc) {
   const RigCalibration rig = reader_->calibration();

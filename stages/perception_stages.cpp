@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 namespace alight::stages {
 
@@ -78,6 +79,7 @@ Status SegmentStage::start(engine::StartContext& sc) {
     ALIGHT_RETURN_IF_ERROR(model_.configure(mc));
   }
   const int w = rig->rgb.width, h = rig->rgb.height;
+  grey_bgr_.create(h, w, CV_8UC3);
   labels.set_slot_init([w, h](Labels& l) { l.labels.create(h, w, CV_8UC1); });
   return Status::ok();
 }
@@ -91,8 +93,19 @@ Status SegmentStage::process(engine::Context&) {
     labels.publish(std::move(out));
     return Status::ok();
   }
+  // A rig without a colour camera names its left camera as the rgb one (dataset.hpp): the
+  // network then sees the left image, grey in three channels, in a buffer sized in start().
+  const cv::Mat* bgr = &f.rgb;
+  if (f.rgb.empty() && config_.mode == "model") {
+    if (f.left.size() != grey_bgr_.size())
+      return Status(StatusCode::kInvalidArgument,
+                    "segment: the frame has no RGB image and its left image is not the rig's "
+                    "rgb camera size");
+    cv::cvtColor(f.left, grey_bgr_, cv::COLOR_GRAY2BGR);
+    bgr = &grey_bgr_;
+  }
   Status s = config_.mode == "model"
-                 ? model_.segment(f.rgb, out->labels)
+                 ? model_.segment(*bgr, out->labels)
                  : vision::SegmentationModel::copy_ground_truth(f.labels, out->labels);
   if (!s.is_ok()) return s;
   labels.publish(std::move(out));

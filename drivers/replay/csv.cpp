@@ -71,9 +71,10 @@ std::string parse_image_row(const CsvLine& l, TimeNs* stamp, std::string* file) 
   return {};
 }
 
-std::string parse_pose_row(const CsvLine& l, Pose* pose) {
-  if (l.fields.size() != 8)
-    return "expected 8 fields 't,px,py,pz,qw,qx,qy,qz', found " + std::to_string(l.fields.size());
+std::string parse_pose_row(const CsvLine& l, Pose* pose, bool extra_fields_ok) {
+  if (l.fields.size() != 8 && !(extra_fields_ok && l.fields.size() > 8))
+    return std::string("expected ") + (extra_fields_ok ? "at least " : "") +
+           "8 fields 't,px,py,pz,qw,qx,qy,qz', found " + std::to_string(l.fields.size());
   long long t = 0;
   if (!parse_int64(l.fields[0], &t) || t < 0) return "bad timestamp '" + l.fields[0] + "'";
   double v[7];
@@ -88,6 +89,10 @@ std::string parse_pose_row(const CsvLine& l, Pose* pose) {
   pose->T_W_B.linear() = q.normalized().toRotationMatrix();
   pose->T_W_B.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
   return {};
+}
+
+std::string pose_csv_path(const std::string& dir, bool euroc) {
+  return dir + (euroc ? "/state_groundtruth_estimate0/data.csv" : "/pose/data.csv");
 }
 
 bool file_exists(const std::string& path) {

@@ -24,8 +24,12 @@ bool parse_double(const std::string& s, double* out);
 
 // An image stream row: "timestamp,filename". Returns an empty string on success, else why.
 std::string parse_image_row(const CsvLine& l, TimeNs* stamp, std::string* file);
-// A pose row: "t,px,py,pz,qw,qx,qy,qz" with |q| within 1e-3 of 1.
-std::string parse_pose_row(const CsvLine& l, Pose* pose);
+// A pose row: "t,px,py,pz,qw,qx,qy,qz" with |q| within 1e-3 of 1; with extra_fields_ok, more
+// fields may follow (EuRoC's ground truth adds velocity and biases).
+std::string parse_pose_row(const CsvLine& l, Pose* pose, bool extra_fields_ok = false);
+
+// The pose CSV of a layout: pose/data.csv or state_groundtruth_estimate0/data.csv.
+std::string pose_csv_path(const std::string& dir, bool euroc);
 
 bool file_exists(const std::string& path);
 

@@ -1,4 +1,5 @@
-// check_dataset: validates a dataset folder and names the file and line of every problem.
+// check_dataset: validates a dataset folder (either layout) and names the file and line of
+// every problem.
 #include <algorithm>
 #include <cinttypes>
 #include <opencv2/imgcodecs.hpp>
@@ -11,19 +12,44 @@ namespace alight::drivers {
 
 using replay::CsvLine;
 
-DatasetReport check_dataset(const std::string& dir, const DatasetCheckOptions& opt) {
+DatasetReport check_dataset(const std::string& dir_in, const DatasetCheckOptions& opt) {
   DatasetReport rep;
   auto err = [&](const std::string& where, const std::string& what) {
     rep.errors.push_back(where + ": " + what);
   };
+  std::string dir;
+  DatasetLayout layout = DatasetLayout::kAlight;
+  if (Status s = find_dataset_layout(dir_in, &dir, &layout); !s.is_ok()) {
+    rep.errors.push_back(s.message());
+    return rep;
+  }
+  const bool euroc = layout == DatasetLayout::kEuroc;
+  rep.layout = euroc ? "euroc" : "alight";
+  // The cameras as captured (the images on disk have their sizes).
   RigCalibration calib;
-  const Status cs = read_calibration(dir + "/calib.yaml", &calib);
+  Status cs;
+  std::string calib_name = "calib.yaml";
+  if (euroc) {
+    calib_name = "sensor.yaml";
+    StereoCalibration stereo;
+    StereoRectification rect;
+    cs = read_stereo_calibration(dir + "/cam0/sensor.yaml", dir + "/cam1/sensor.yaml", &stereo);
+    if (cs.is_ok()) cs = rectify_stereo(stereo, &rect);
+    calib.left = rect.raw_left;
+    calib.right = rect.raw_right;
+    if (cs.is_ok() && replay::file_exists(dir + "/imu0/sensor.yaml")) {
+      Transform T;
+      cs = read_euroc_T_BS(dir + "/imu0/sensor.yaml", &T);
+    }
+  } else {
+    cs = read_calibration(dir + "/calib.yaml", &calib);
+  }
   const bool have_calib = cs.is_ok();
   if (!have_calib) rep.errors.push_back(cs.message());
 
   std::vector<TimeNs> stamps[5];
   std::vector<int> lines_of[5];
-  for (int s = 0; s < 5; ++s) {
+  for (int s = 0; s < (euroc ? 2 : 5); ++s) {
     const std::string csv = dir + "/" + kDatasetStreams[s] + "/data.csv";
     std::vector<CsvLine> lines;
     bool truncated = false;
@@ -70,27 +96,36 @@ DatasetReport check_dataset(const std::string& dir, const DatasetCheckOptions& o
         err(where, "image " + file + " has the wrong pixel type");
       if (have_calib && (img.cols != cam.width || img.rows != cam.height))
         err(where, "image " + file + " is " + std::to_string(img.cols) + "x" +
-                       std::to_string(img.rows) + ", calib.yaml says " + std::to_string(cam.width) +
-                       "x" + std::to_string(cam.height));
+                       std::to_string(img.rows) + ", " + calib_name + " says " +
+                       std::to_string(cam.width) + "x" + std::to_string(cam.height));
     }
   }
   rep.frames = stamps[0].size();
-  // The right image must exist for every left one.
+  // The right image must exist for every left one (EuRoC: the replay skips those frames).
   {
     const std::set<TimeNs> right(stamps[1].begin(), stamps[1].end());
     for (std::size_t k = 0; k < stamps[0].size(); ++k)
-      if (!stamps[1].empty() && !right.count(stamps[0][k]))
-        err(dir + "/cam0/data.csv:" + std::to_string(lines_of[0][k]),
-            "no cam1 image with timestamp " + std::to_string(stamps[0][k]));
+      if (!stamps[1].empty() && !right.count(stamps[0][k])) {
+        ++rep.frames_without_right;
+        if (!euroc)
+          err(dir + "/cam0/data.csv:" + std::to_string(lines_of[0][k]),
+              "no cam1 image with timestamp " + std::to_string(stamps[0][k]));
+      }
+    if (euroc && rep.frames_without_right > 0)
+      rep.warnings.push_back(dir + "/cam0/data.csv: " + std::to_string(rep.frames_without_right) +
+                             " rows have no cam1 image of the same timestamp (skipped at replay)");
   }
   // Poses.
-  const std::string pose_csv = dir + "/pose/data.csv";
+  const std::string pose_csv = replay::pose_csv_path(dir, euroc);
   std::vector<CsvLine> lines;
   bool truncated = false;
   std::vector<TimeNs> pt;
   std::vector<int> pl;
   if (!replay::read_csv(pose_csv, &lines, &truncated)) {
-    err(pose_csv, "missing");
+    if (opt.poses_none)
+      rep.warnings.push_back(pose_csv + ": missing (replay with poses=none: T_W_B = identity)");
+    else
+      err(pose_csv, "missing (a dataset without poses replays only with poses=none)");
   } else {
     if (truncated)
       err(pose_csv + ":" + std::to_string(lines.empty() ? 1 : lines.back().line),
@@ -99,7 +134,7 @@ DatasetReport check_dataset(const std::string& dir, const DatasetCheckOptions& o
     for (const CsvLine& l : lines) {
       Pose p;
       const std::string where = pose_csv + ":" + std::to_string(l.line);
-      const std::string why = replay::parse_pose_row(l, &p);
+      const std::string why = replay::parse_pose_row(l, &p, euroc);
       if (!why.empty()) {
         err(where, why);
         continue;
@@ -132,11 +167,20 @@ DatasetReport check_dataset(const std::string& dir, const DatasetCheckOptions& o
     }
     if (!pt.empty())
       for (std::size_t k = 0; k < stamps[0].size(); ++k)
-        if (stamps[0][k] < pt.front() || stamps[0][k] > pt.back())
-          err(dir + "/cam0/data.csv:" + std::to_string(lines_of[0][k]),
-              "frame " + std::to_string(stamps[0][k]) + " outside the pose time range");
+        if (stamps[0][k] < pt.front() || stamps[0][k] > pt.back()) {
+          ++rep.frames_outside_poses;
+          if (!euroc)
+            err(dir + "/cam0/data.csv:" + std::to_string(lines_of[0][k]),
+                "frame " + std::to_string(stamps[0][k]) + " outside the pose time range");
+        }
+    // EuRoC's ground truth starts after the cameras and ends before them.
+    if (euroc && rep.frames_outside_poses > 0)
+      rep.warnings.push_back(dir + "/cam0/data.csv: " + std::to_string(rep.frames_outside_poses) +
+                             " frames outside the ground truth's time range (skipped at replay)");
   }
-  if (replay::file_exists(dir + "/ground_truth/map.yaml")) {
+  if (euroc) {
+    // No ground-truth map in an EuRoC folder.
+  } else if (replay::file_exists(dir + "/ground_truth/map.yaml")) {
     GroundTruthMap gt;
     const Status s = read_ground_truth(dir + "/ground_truth", &gt);
     if (!s) rep.errors.push_back(s.message());

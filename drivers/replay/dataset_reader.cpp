@@ -1,8 +1,9 @@
-// DatasetReader (format in include/alight/drivers/dataset.hpp).
+// DatasetReader (formats and replay rules in include/alight/drivers/dataset.hpp).
 #include <algorithm>
 #include <cinttypes>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "alight/drivers/dataset.hpp"
 #include "csv.hpp"
@@ -11,12 +12,99 @@ namespace alight::drivers {
 
 using replay::CsvLine;
 
+Status find_dataset_layout(const std::string& dir, std::string* resolved, DatasetLayout* layout) {
+  for (const std::string& d : {dir, dir + "/mav0"}) {
+    if (replay::file_exists(d + "/calib.yaml")) {
+      *resolved = d;
+      *layout = DatasetLayout::kAlight;
+      return Status::ok();
+    }
+    if (replay::file_exists(d + "/cam0/sensor.yaml")) {
+      *resolved = d;
+      *layout = DatasetLayout::kEuroc;
+      return Status::ok();
+    }
+  }
+  return Status::make(StatusCode::kNotFound,
+                      "%s: no dataset: neither calib.yaml (alight layout) nor cam0/sensor.yaml "
+                      "(EuRoC layout), here or in mav0/",
+                      dir.c_str());
+}
+
 Status DatasetReader::open(const std::string& dir, std::unique_ptr<DatasetReader>* out) {
+  return open(dir, DatasetReadOptions{}, out);
+}
+
+Status DatasetReader::open_calibration(const DatasetReadOptions& opt) {
+  StereoCalibration stereo;
+  if (!opt.calibration.empty()) {
+    ALIGHT_RETURN_IF_ERROR(
+        read_stereo_calibration(opt.calibration, opt.calibration_right, &stereo));
+  } else if (layout_ == DatasetLayout::kEuroc) {
+    ALIGHT_RETURN_IF_ERROR(
+        read_stereo_calibration(dir_ + "/cam0/sensor.yaml", dir_ + "/cam1/sensor.yaml", &stereo));
+  } else {
+    calib_source_ = dir_ + "/calib.yaml";
+    ALIGHT_RETURN_IF_ERROR(read_calibration(calib_source_, &calib_));
+    rect_.raw_left = calib_.left;
+    rect_.raw_right = calib_.right;
+    return Status::ok();
+  }
+  calib_source_ = stereo.source;
+  ALIGHT_RETURN_IF_ERROR(rectify_stereo(stereo, &rect_));
+  calib_ = rect_.rig;
+  return Status::ok();
+}
+
+Status DatasetReader::load_poses() {
+  const bool euroc = layout_ == DatasetLayout::kEuroc;
+  const std::string pose_csv = replay::pose_csv_path(dir_, euroc);
+  if (poses_none_) return Status::ok();
+  // EuRoC's ground truth is the IMU's pose; the body frame is imu0/sensor.yaml's B.
+  Transform T_IMU_B = Transform::Identity();
+  if (euroc && replay::file_exists(dir_ + "/imu0/sensor.yaml")) {
+    Transform T_B_IMU;
+    ALIGHT_RETURN_IF_ERROR(read_euroc_T_BS(dir_ + "/imu0/sensor.yaml", &T_B_IMU));
+    T_IMU_B = T_B_IMU.inverse();
+  }
+  std::vector<CsvLine> lines;
+  bool truncated = false;
+  const char* how =
+      "a dataset without poses cannot place its frames in the world (replay it with "
+      "poses=none, e.g. --set driver.poses=none, only for a rig that does not move)";
+  if (!replay::read_csv(pose_csv, &lines, &truncated))
+    return Status::make(StatusCode::kFailedPrecondition, "%s: missing: %s", pose_csv.c_str(), how);
+  for (std::size_t k = 0; k < lines.size(); ++k) {
+    Pose p;
+    std::string why = replay::parse_pose_row(lines[k], &p, euroc);
+    if (why.empty() && k + 1 == lines.size() && truncated) why = "truncated last row";
+    if (why.empty() && !poses_.empty() && p.stamp_ns <= poses_.back().stamp_ns)
+      why =
+          p.stamp_ns == poses_.back().stamp_ns ? "duplicate timestamp" : "timestamp not increasing";
+    if (!why.empty()) {
+      issues_.push_back(pose_csv + ":" + std::to_string(lines[k].line) + ": " + why +
+                        "; row skipped");
+      continue;
+    }
+    p.T_W_B = p.T_W_B * T_IMU_B;
+    poses_.push_back(p);
+  }
+  if (poses_.empty())
+    return Status::make(StatusCode::kFailedPrecondition, "%s: no valid pose rows: %s",
+                        pose_csv.c_str(), how);
+  return Status::ok();
+}
+
+Status DatasetReader::open(const std::string& dir, const DatasetReadOptions& opt,
+                           std::unique_ptr<DatasetReader>* out) {
   auto r = std::unique_ptr<DatasetReader>(new DatasetReader());
-  r->dir_ = dir;
-  ALIGHT_RETURN_IF_ERROR(read_calibration(dir + "/calib.yaml", &r->calib_));
-  for (int s = 0; s < 5; ++s) {
-    const std::string csv = dir + "/" + kDatasetStreams[s] + "/data.csv";
+  ALIGHT_RETURN_IF_ERROR(find_dataset_layout(dir, &r->dir_, &r->layout_));
+  r->poses_none_ = opt.poses_none;
+  ALIGHT_RETURN_IF_ERROR(r->open_calibration(opt));
+  // Raw images that are rectified here have no rgb, depth or labels aligned with them.
+  const int streams = r->layout_ == DatasetLayout::kEuroc || !opt.calibration.empty() ? 2 : 5;
+  for (int s = 0; s < streams; ++s) {
+    const std::string csv = r->dir_ + "/" + kDatasetStreams[s] + "/data.csv";
     std::vector<CsvLine> lines;
     bool truncated = false;
     if (!replay::read_csv(csv, &lines, &truncated)) {
@@ -24,7 +112,6 @@ Status DatasetReader::open(const std::string& dir, std::unique_ptr<DatasetReader
       if (s == 1) r->issues_.push_back(csv + ": missing; frames have no right image");
       continue;
     }
-    r->has_[s] = true;
     TimeNs last = -1;
     for (std::size_t k = 0; k < lines.size(); ++k) {
       const CsvLine& l = lines[k];
@@ -41,7 +128,15 @@ Status DatasetReader::open(const std::string& dir, std::unique_ptr<DatasetReader
       last = row.stamp_ns;
       r->rows_[s].push_back(std::move(row));
     }
+    // A stream is there when its CSV is (cam1) or holds rows (rgb, depth, labels).
+    r->has_[s] = s < 2 || !r->rows_[s].empty();
   }
+  if (!r->has_[2]) {
+    // No colour camera: the left camera stands in (calibration_formats.hpp).
+    r->calib_.rgb = r->calib_.left;
+    r->calib_.T_RGB_S = Transform::Identity();
+  }
+  ALIGHT_RETURN_IF_ERROR(r->load_poses());
   // Frames are cam0 rows; other streams join by equal timestamp.
   std::size_t cursor[5] = {};
   for (std::size_t k = 0; k < r->rows_[0].size(); ++k) {
@@ -54,29 +149,23 @@ Status DatasetReader::open(const std::string& dir, std::unique_ptr<DatasetReader
       if (cursor[s] < rows.size() && rows[cursor[s]].stamp_ns == e.stamp_ns)
         e.row[s] = static_cast<int>(cursor[s]);
     }
+    if (r->has_[1] && e.row[1] < 0) {
+      ++r->skipped_no_right_;
+      continue;
+    }
+    if (!r->poses_.empty() &&
+        (e.stamp_ns < r->poses_.front().stamp_ns || e.stamp_ns > r->poses_.back().stamp_ns)) {
+      ++r->skipped_no_pose_;
+      continue;
+    }
     r->frames_.push_back(e);
   }
-  const std::string pose_csv = dir + "/pose/data.csv";
-  std::vector<CsvLine> lines;
-  bool truncated = false;
-  if (replay::read_csv(pose_csv, &lines, &truncated)) {
-    for (std::size_t k = 0; k < lines.size(); ++k) {
-      Pose p;
-      std::string why = replay::parse_pose_row(lines[k], &p);
-      if (why.empty() && k + 1 == lines.size() && truncated) why = "truncated last row";
-      if (why.empty() && !r->poses_.empty() && p.stamp_ns <= r->poses_.back().stamp_ns)
-        why = p.stamp_ns == r->poses_.back().stamp_ns ? "duplicate timestamp"
-                                                      : "timestamp not increasing";
-      if (!why.empty()) {
-        r->issues_.push_back(pose_csv + ":" + std::to_string(lines[k].line) + ": " + why +
-                             "; row skipped");
-        continue;
-      }
-      r->poses_.push_back(p);
-    }
-  } else {
-    r->issues_.push_back(pose_csv + ": missing; frames have identity poses");
-  }
+  if (r->skipped_no_right_ > 0)
+    r->issues_.push_back(r->dir_ + "/cam0/data.csv: " + std::to_string(r->skipped_no_right_) +
+                         " rows without a cam1 image of the same timestamp; skipped");
+  if (r->skipped_no_pose_ > 0)
+    r->issues_.push_back(r->dir_ + "/cam0/data.csv: " + std::to_string(r->skipped_no_pose_) +
+                         " rows outside the poses' time range; skipped");
   *out = std::move(r);
   return Status::ok();
 }
@@ -143,15 +232,27 @@ Status DatasetReader::read(std::size_t i, Frame& out) {
   auto check = [&](int s, const cv::Mat& m, const PinholeCamera& cam, int type) -> Status {
     if (m.cols != cam.width || m.rows != cam.height || m.type() != type)
       return Status::make(StatusCode::kDataLoss,
-                          "%s/%s/data.csv:%d: image %s is %dx%d type %d; calib.yaml says %dx%d",
+                          "%s/%s/data.csv:%d: image %s is %dx%d type %d; the calibration says "
+                          "%dx%d",
                           dir_.c_str(), kDatasetStreams[s], rows_[s][e.row[s]].line,
                           rows_[s][e.row[s]].file.c_str(), m.cols, m.rows, m.type(), cam.width,
                           cam.height);
     return Status::ok();
   };
-  ALIGHT_RETURN_IF_ERROR(load_image(0, e.row[0], cv::IMREAD_GRAYSCALE, out.left));
-  ALIGHT_RETURN_IF_ERROR(check(0, out.left, calib_.left, CV_8UC1));
-  if (e.row[1] >= 0) {
+  if (rect_.remap) {
+    // Raw images, undistorted and rectified with the maps computed at open.
+    ALIGHT_RETURN_IF_ERROR(load_image(0, e.row[0], cv::IMREAD_GRAYSCALE, raw_[0]));
+    ALIGHT_RETURN_IF_ERROR(check(0, raw_[0], rect_.raw_left, CV_8UC1));
+    cv::remap(raw_[0], out.left, rect_.left_map1, rect_.left_map2, cv::INTER_LINEAR);
+  } else {
+    ALIGHT_RETURN_IF_ERROR(load_image(0, e.row[0], cv::IMREAD_GRAYSCALE, out.left));
+    ALIGHT_RETURN_IF_ERROR(check(0, out.left, calib_.left, CV_8UC1));
+  }
+  if (e.row[1] >= 0 && rect_.remap) {
+    ALIGHT_RETURN_IF_ERROR(load_image(1, e.row[1], cv::IMREAD_GRAYSCALE, raw_[1]));
+    ALIGHT_RETURN_IF_ERROR(check(1, raw_[1], rect_.raw_right, CV_8UC1));
+    cv::remap(raw_[1], out.right, rect_.right_map1, rect_.right_map2, cv::INTER_LINEAR);
+  } else if (e.row[1] >= 0) {
     ALIGHT_RETURN_IF_ERROR(load_image(1, e.row[1], cv::IMREAD_GRAYSCALE, out.right));
     ALIGHT_RETURN_IF_ERROR(check(1, out.right, calib_.right, CV_8UC1));
   } else {

@@ -1,6 +1,16 @@
-// Recorded datasets: the on-disk format, its writer, its reader and its checker.
+// Recorded datasets: the on-disk formats, the writer, the reader and the checker.
 //
-// ==Format== (EuRoC/ASL-like; full description in docs/simulator.md)
+// Two layouts are read; DIR may also be a folder that holds mav0/.
+// ==EuRoC/ASL layout== an unmodified EuRoC MAV mav0 folder (chosen when DIR has no calib.yaml
+// and has cam0/sensor.yaml):
+//   DIR/cam0/sensor.yaml, DIR/cam1/sensor.yaml   T_BS, pinhole intrinsics, radtan distortion
+//                             (calibration_formats.hpp); the raw images are rectified at read
+//   DIR/cam0/data.csv, DIR/cam1/data.csv   "#timestamp [ns],filename"; 8-bit grey PNGs
+//   DIR/state_groundtruth_estimate0/data.csv   t, p_RS_R xyz, q_RS wxyz, (v, biases: ignored):
+//                             the IMU in the world; T_W_B = T_W_IMU · T_B_IMU⁻¹ with T_B_IMU
+//                             from DIR/imu0/sensor.yaml (identity if absent)
+//   No colour camera, depth or labels: the rig's rgb camera is the rectified left camera.
+// ==alight layout== (what the writer writes; full description in docs/simulator.md)
 //   DIR/calib.yaml            rig calibration (read_calibration / write_calibration)
 //   DIR/cam0/data.csv         "#timestamp [ns],filename"; images in DIR/cam0/data/<t>.png
 //   DIR/cam1/...              right stereo image, same timestamps as cam0 (8-bit grey PNG)
@@ -11,6 +21,12 @@
 //   DIR/pose/data.csv         "#timestamp [ns],p_x [m],p_y [m],p_z [m],q_w,q_x,q_y,q_z": T_W_B
 //   DIR/ground_truth/         map.png, classes.png, map.yaml (simulated sets; simulator.hpp)
 // Timestamps are strictly increasing integers (ns); a frame is a cam0 row.
+// ==Replay rules== (both layouts) a cam0 row without a cam1 row of the same stamp is skipped
+// and counted (when cam1 exists at all); a frame outside the poses' time range is skipped and
+// counted; a dataset without poses is an error unless DatasetReadOptions::poses_none (then
+// every frame has T_W_B = identity, for a rig that does not move). Without an rgb stream the
+// rig's rgb camera is its left camera (T_RGB_S = identity): the segment stage labels the left
+// image.
 //
 // ==Thread safety== one writer or reader per thread. ==Memory== the reader holds the CSV
 // indices (a few hundred bytes per frame) and reuses the Frame's image buffers; the image
@@ -22,6 +38,7 @@
 #include <string>
 #include <vector>
 
+#include "alight/drivers/calibration_formats.hpp"
 #include "alight/drivers/simulator.hpp"
 #include "alight/frame.hpp"
 #include "alight/status.hpp"
@@ -73,16 +90,42 @@ class DatasetWriter {
   std::vector<int> png_params_;
 };
 
+enum class DatasetLayout : unsigned char { kAlight, kEuroc };
+
+// Finds the layout of DIR (or DIR/mav0); *resolved is the folder that holds cam0/. Fails with
+// a message naming what is missing.
+Status find_dataset_layout(const std::string& dir, std::string* resolved, DatasetLayout* layout);
+
+struct DatasetReadOptions {
+  bool poses_none = false;  // no poses: every frame at T_W_B = identity (a rig that does not move)
+  // A calibration instead of the dataset's own: a Kalibr camchain, or the left camera's EuRoC
+  // sensor.yaml / ROS camera_info with calibration_right the right one's. The raw images are
+  // rectified with it; rgb, depth and labels streams are then not read.
+  std::string calibration, calibration_right;
+};
+
 class DatasetReader {
  public:
-  // Opens DIR. Fails only if calib.yaml or cam0/data.csv is missing or bad; malformed CSV
-  // rows elsewhere are skipped and listed in issues().
+  // Opens DIR. Fails if the calibration, cam0/data.csv or the poses (see the replay rules) are
+  // missing or bad; malformed CSV rows elsewhere are skipped and listed in issues().
   static Status open(const std::string& dir, std::unique_ptr<DatasetReader>* out);
+  static Status open(const std::string& dir, const DatasetReadOptions& options,
+                     std::unique_ptr<DatasetReader>* out);
+
+  DatasetLayout layout() const { return layout_; }
+  const std::string& dir() const { return dir_; }
+  // The rig as downstream sees it (rectified when the reader rectifies).
 
   const RigCalibration& calibration() const { return calib_; }
   std::size_t num_frames() const { return frames_.size(); }
   TimeNs frame_stamp_ns(std::size_t i) const { return frames_[i].stamp_ns; }
   const std::vector<Pose>& poses() const { return poses_; }
+  bool poses_none() const { return poses_none_; }
+  // True when read() undistorts and rectifies the raw images (maps computed at open).
+  bool rectifies() const { return rect_.remap; }
+  const std::string& calibration_source() const { return calib_source_; }
+  std::size_t skipped_without_right() const { return skipped_no_right_; }
+  std::size_t skipped_outside_poses() const { return skipped_no_pose_; }
   bool has_rgb() const { return has_[2]; }
   bool has_depth() const { return has_[3]; }
   bool has_labels() const { return has_[4]; }
@@ -108,8 +151,16 @@ class DatasetReader {
     int line;
   };
   Status load_image(int stream, int row, int flags, cv::Mat& out);
+  Status open_calibration(const DatasetReadOptions& options);
+  Status load_poses();
   std::string dir_;
+  DatasetLayout layout_ = DatasetLayout::kAlight;
   RigCalibration calib_;
+  StereoRectification rect_;  // raw camera sizes; maps when rect_.remap
+  std::string calib_source_;
+  bool poses_none_ = false;
+  std::size_t skipped_no_right_ = 0, skipped_no_pose_ = 0;
+  cv::Mat raw_[2];  // raw left/right images before the remap
   bool has_[5] = {};
   std::vector<Row> rows_[5];
   std::vector<Entry> frames_;
@@ -121,12 +172,15 @@ class DatasetReader {
 
 struct DatasetCheckOptions {
   bool decode_images = true;         // decode every image (finds truncated files; slower)
+  bool poses_none = false;           // a dataset without poses is a warning, not an error
   double max_pose_gap_factor = 3.0;  // a pose gap > factor x median period is an error
 };
 
 struct DatasetReport {
+  std::string layout;  // "alight" or "euroc" ("" when none was found)
   std::size_t frames = 0, poses = 0, images_checked = 0;
-  std::vector<std::string> errors;  // "file:line: what"
+  std::size_t frames_without_right = 0, frames_outside_poses = 0;  // skipped at replay
+  std::vector<std::string> errors;                                 // "file:line: what"
   std::vector<std::string> warnings;
   bool ok() const { return errors.empty(); }
 };

@@ -11,6 +11,7 @@
 #include "alight/drivers/dataset.hpp"
 #include "alight/drivers/simulator.hpp"
 #include "alight/engine/registry.hpp"
+#include "alight/engine/reporter.hpp"
 #include "alight/engine/spsc_queue.hpp"
 #include "alight/engine/stage.hpp"
 #include "alight/frame.hpp"
@@ -57,9 +58,20 @@ class SimSourceStage final : public engine::Stage {
   TimeNs period_ns_ = 0;
 };
 
-// replay_source — a recorded dataset (EuRoC/ASL layout), at its recorded timestamps.
+// replay_source — a recorded dataset, at its recorded timestamps: alight's own layout or an
+// unmodified EuRoC/ASL mav0 folder (dataset.hpp: layouts and replay rules).
 //   outputs: frame (Frame)
-//   params:  dataset (directory), prefetch (frames decoded ahead, 1..64, default 4)
+//   params:  dataset (directory), prefetch (frames decoded ahead, 1..64, default 4),
+//            poses (dataset | none, default dataset: a dataset without poses is an error;
+//            none: every frame at T_W_B = identity, for a rig that does not move, and the run's
+//            report says so), calibration / calibration_right (default none: the dataset's
+//            own; else a Kalibr camchain.yaml, or EuRoC sensor.yaml / ROS camera_info files
+//            for the left and right camera; calibration_formats.hpp)
+//   rectification: raw images (EuRoC, or any dataset with a calibration file given) are
+//   undistorted and rectified by the prefetch thread with maps computed once at configure;
+//   the board's "rig" is the rectified rig (its rgb camera the left one when there is no RGB)
+//   report: layout, calibration, frames replayed and skipped, whether poses are the dataset's
+//   example: {name: driver, stage: replay_source, params: {dataset: /data/MH_01_easy/mav0}}
 //   publishes on the board: "rig", and "ground_truth" when the dataset has one
 //   threads: a prefetch thread (started in start(), joined in stop()) reads and decodes the
 //   frames in order into a fixed pool of `prefetch` preallocated Frames and hands them over
@@ -70,11 +82,13 @@ class SimSourceStage final : public engine::Stage {
 //   reordered, so deterministic runs give the same digests.
 //   bad frames: a corrupt or missing image is reported once on stderr (by the prefetch thread),
 //   the frame is dropped and counted (bad_frames()), and the replay goes on
-class ReplaySourceStage final : public engine::Stage {
+class ReplaySourceStage final : public engine::Stage, public engine::Reporter {
  public:
   struct Config {
     std::string dataset;
     std::int64_t prefetch = 4;
+    std::string poses = "dataset";
+    std::string calibration, calibration_right;
   };
   ReplaySourceStage();
   ~ReplaySourceStage() override;
@@ -85,6 +99,9 @@ class ReplaySourceStage final : public engine::Stage {
   void stop() override;
   engine::Output<Frame> frame{this, "frame"};
   std::uint64_t bad_frames() const { return bad_frames_.load(std::memory_order_relaxed); }
+  const DatasetReader* reader() const { return reader_.get(); }
+  std::string report_text() const override;
+  std::string report_json() const override;
 
  private:
   struct Decoded {

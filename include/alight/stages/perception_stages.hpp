@@ -17,6 +17,8 @@ namespace alight::stages {
 //            class_table_path, input_width / input_height (px, the network's input), threads
 //            (OpenCV), safe_logit_bias (0: plain argmax; > 0 favours the safe classes, see
 //            segmentation_model.hpp)
+//   no RGB:  a frame without an RGB image (a stereo-only rig, whose rgb camera is its left
+//            camera) is labelled from its left image, grey in three channels
 //   memory:  the network's blobs, allocated in start(); one label image per pooled message
 //   example: {name: segment, stage: segment, params: {mode: ground_truth}}
 class SegmentStage final : public engine::Stage {
@@ -41,6 +43,7 @@ class SegmentStage final : public engine::Stage {
  private:
   Config config_;
   vision::SegmentationModel model_;
+  cv::Mat grey_bgr_;  // the left image in three channels, when a frame has no RGB
 };
 
 // disparity — rectification (computed once in start()) and StereoSGBM, or disparity from a
