@@ -121,10 +121,11 @@ Status read_string(const std::string& file, const YAML::Node& map, const char* k
   return Status::ok();
 }
 
-Status split_endpoint(const std::string& file, const YAML::Node& n, std::string* node,
-                      std::string* port) {
-  if (!n || !n.IsScalar())
-    return err(loc_of(file, n), "edge endpoint must be a string 'node.port'");
+Status split_endpoint(const std::string& file, const YAML::Node& edge, const char* key,
+                      std::string* node, std::string* port) {
+  const YAML::Node n = edge[key];
+  if (!n) return err(loc_of(file, edge), "edge: '%s' is missing (a string 'node.port')", key);
+  if (!n.IsScalar()) return err(loc_of(file, n), "edge: '%s' must be a string 'node.port'", key);
   const std::string s = n.Scalar();
   const auto dot = s.find('.');
   if (dot == std::string::npos || dot == 0 || dot + 1 == s.size())
@@ -226,8 +227,8 @@ Status parse_graph(const std::string& text, const std::string& file, GraphSpec* 
           check_keys(file, e, "an edge", {"from", "to", "capacity", "overflow", "delay"}));
       EdgeSpec es;
       es.loc = loc_of(file, e);
-      ALIGHT_RETURN_IF_ERROR(split_endpoint(file, e["from"], &es.from_node, &es.from_port));
-      ALIGHT_RETURN_IF_ERROR(split_endpoint(file, e["to"], &es.to_node, &es.to_port));
+      ALIGHT_RETURN_IF_ERROR(split_endpoint(file, e, "from", &es.from_node, &es.from_port));
+      ALIGHT_RETURN_IF_ERROR(split_endpoint(file, e, "to", &es.to_node, &es.to_port));
       int cap = static_cast<int>(es.capacity);
       ALIGHT_RETURN_IF_ERROR(read_scalar(file, e, "capacity", &cap, "edge"));
       if (cap < 1 || cap > 65536)

@@ -12,7 +12,7 @@ CXX=${FUZZ_CXX:-clang++}
 command -v "$CXX" >/dev/null || { echo "fuzz.sh: $CXX not found (tools/setup.sh --fuzz)" >&2; exit 2; }
 mkdir -p "$OUT_DIR"
 
-flags=(-std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
+flags=(-std=c++20 -fsized-deallocation -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
   -Iinclude -I/usr/include/eigen3)
 
 echo "== build pcd_fuzzer"
@@ -65,4 +65,21 @@ echo "== run mavlink_fuzzer for ${SECONDS_PER_FUZZER}s"
   exit 1
 }
 grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/mavlink_fuzzer.log" || true
+echo "== build graph_fuzzer"
+"$CXX" "${flags[@]}" fuzz/fuzz_graph_yaml.cpp engine/graph.cpp -lyaml-cpp -o "$OUT_DIR/graph_fuzzer"
+
+# Seed corpus: the shipped graphs, and the seeds kept in fuzz/corpus/graph/.
+corpus="$OUT_DIR/graph_corpus"
+mkdir -p "$corpus"
+cp graphs/*.yaml fuzz/corpus/graph/* "$corpus/"
+
+echo "== run graph_fuzzer for ${SECONDS_PER_FUZZER}s"
+"$OUT_DIR/graph_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 -max_len=8192 \
+  -artifact_prefix="$OUT_DIR/" -print_final_stats=1 "$corpus" \
+  2>"$OUT_DIR/graph_fuzzer.log" || {
+  echo "fuzz.sh: graph_fuzzer found a problem; see $OUT_DIR/graph_fuzzer.log and $OUT_DIR/crash-*" >&2
+  tail -40 "$OUT_DIR/graph_fuzzer.log" >&2
+  exit 1
+}
+grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/graph_fuzzer.log" || true
 echo "fuzz.sh: no crash"

@@ -254,6 +254,14 @@ TEST(Graph, WrongShapedValuesAreErrorsNotExceptions) {
   EXPECT_NE(e.find("overflow"), std::string::npos) << e;
   EXPECT_NO_THROW(e = build_error("nodes:\n  - {[a]: 1, name: a, stage: counter_source}\n"));
   EXPECT_NE(e.find("plain name"), std::string::npos) << e;
+  // An edge without one of its ends (found by fuzz/fuzz_graph_yaml.cpp: it threw).
+  for (const char* edge : {"{from: src.out}", "{to: sink.in}", "{from: src.out, to: [sink.in]}"}) {
+    EXPECT_NO_THROW(e = build_error("nodes:\n  - {name: src, stage: counter_source}\n"
+                                    "  - {name: sink, stage: seq_check}\nedges:\n  - " +
+                                    std::string(edge) + "\n"))
+        << edge;
+    EXPECT_NE(e.find("g.yaml:5"), std::string::npos) << edge << ": " << e;
+  }
 }
 
 TEST(Graph, SetOnScalarParamsIsAnError) {

@@ -35,7 +35,10 @@ struct SourceLoc {
   }
 };
 
+// A missing key's node (`map["absent"]`) has no position, and asking yaml-cpp for one throws:
+// it gets the file alone. Callers that can name the parent's line do so instead.
 inline SourceLoc loc_of(const std::string& file, const YAML::Node& n) {
+  if (!n.IsDefined()) return SourceLoc{file, 0};
   return SourceLoc{file, n.Mark().line >= 0 ? n.Mark().line + 1 : 0};
 }
 
