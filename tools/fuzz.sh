@@ -82,4 +82,22 @@ echo "== run graph_fuzzer for ${SECONDS_PER_FUZZER}s"
   exit 1
 }
 grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/graph_fuzzer.log" || true
+echo "== build scenario_fuzzer"
+# parse_scenario reaches the world generators, so the whole simulator is linked.
+"$CXX" "${flags[@]}" -I/usr/include/opencv4 fuzz/fuzz_scenario_yaml.cpp drivers/sim/*.cpp \
+  -lyaml-cpp $(pkg-config --libs opencv4) -o "$OUT_DIR/scenario_fuzzer"
+
+corpus="$OUT_DIR/scenario_corpus"
+mkdir -p "$corpus"
+cp graphs/scenarios/*.yaml "$corpus/"
+
+echo "== run scenario_fuzzer for ${SECONDS_PER_FUZZER}s"
+"$OUT_DIR/scenario_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 -max_len=8192 \
+  -timeout=10 -artifact_prefix="$OUT_DIR/" -print_final_stats=1 "$corpus" \
+  2>"$OUT_DIR/scenario_fuzzer.log" || {
+  echo "fuzz.sh: scenario_fuzzer found a problem; see $OUT_DIR/scenario_fuzzer.log and $OUT_DIR/crash-*" >&2
+  tail -40 "$OUT_DIR/scenario_fuzzer.log" >&2
+  exit 1
+}
+grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/scenario_fuzzer.log" || true
 echo "fuzz.sh: no crash"
