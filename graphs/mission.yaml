@@ -27,7 +27,10 @@ nodes:
      params: {max_slope_deg: 15, distance_threshold_m: 0.05, off_plane_unsafe: false},
      deadline_ms: 20, thread: geometry}
   - {name: grid, stage: grid, params: {cell_size_m: 0.1}, deadline_ms: 10, thread: map}
-  - {name: assess, stage: assess, params: {drone_diameter_m: 0.27, alpha: 0.65, beta: 0.35},
+  # A site keeps 0.6 m from anything unsafe or unseen: a person beside the patch stays 0.5 m
+  # from the drone (half a cell and the touchdown error to spare).
+  - {name: assess, stage: assess,
+     params: {drone_diameter_m: 0.27, alpha: 0.65, beta: 0.35, min_clearance_m: 0.6},
      deadline_ms: 10, thread: map}
   - {name: mission, stage: mission, deadline_ms: 10, thread: map}
   - {name: map_report, stage: map_report, params: {out_dir: out/mission, overflown_radius_m: 1.0},
