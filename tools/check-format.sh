@@ -1,12 +1,18 @@
 #!/usr/bin/env bash
-# Fails when any tracked C++ file differs from .clang-format's style.
+# Fails when any tracked C++ file differs from .clang-format's style, or when tools/check-docs.sh
+# fails (docs that speak of how the project was made, CMake options that no build file reads).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+status=0
 files=$(git ls-files '*.cpp' '*.hpp' '*.h' '*.cc')
-[ -n "$files" ] || exit 0
-# shellcheck disable=SC2086
-if ! clang-format --dry-run -Werror $files; then
-  echo "check-format: run 'clang-format -i' on the files above" >&2
-  exit 1
+if [ -n "$files" ]; then
+  # shellcheck disable=SC2086
+  if ! clang-format --dry-run -Werror $files; then
+    echo "check-format: run 'clang-format -i' on the files above" >&2
+    status=1
+  else
+    echo "check-format: $(echo "$files" | wc -l) files clean"
+  fi
 fi
-echo "check-format: $(echo "$files" | wc -l) files clean"
+tools/check-docs.sh || status=1
+exit "$status"
