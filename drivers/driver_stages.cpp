@@ -344,6 +344,13 @@ void RecorderStage::declare(ParamTable<Config>& t) {
   t.add("out_dir", &Config::out_dir, "dataset directory to create");
   t.add("ring", &Config::ring, "frames", "frames buffered between process() and the writer thread",
         1, 256);
+  t.add("depth_format", &Config::depth_format,
+        "png16_mm: 16-bit PNG in millimetres; tiff_float: 32-bit float TIFF in metres (exact)",
+        {"png16_mm", "tiff_float"});
+  t.add("poses", &Config::poses,
+        "frame: write each frame's pose; none: no pose/data.csv (a source without odometry: its "
+        "replay then needs poses=none)",
+        {"frame", "none"});
 }
 Status RecorderStage::configure(const Config& c) {
   config_ = c;
@@ -354,8 +361,11 @@ Status RecorderStage::configure(const Config& c) {
 Status RecorderStage::start(engine::StartContext& sc) {
   std::shared_ptr<const RigCalibration> rig;
   ALIGHT_RETURN_IF_ERROR(sc.board().require(kBoardRig, "a driver stage", &rig));
-  ALIGHT_RETURN_IF_ERROR(
-      DatasetWriter::open(config_.out_dir, *rig, DatasetWriter::Config{}, &writer_));
+  DatasetWriter::Config wc;
+  wc.depth_format =
+      config_.depth_format == "tiff_float" ? DepthFormat::kTiffFloat : DepthFormat::kPng16Mm;
+  wc.write_poses = config_.poses == "frame";
+  ALIGHT_RETURN_IF_ERROR(DatasetWriter::open(config_.out_dir, *rig, wc, &writer_));
   block_when_full_ = sc.deterministic();
   const int n = static_cast<int>(config_.ring);
   ring_.assign(static_cast<std::size_t>(n), RingSlot{});
@@ -413,7 +423,7 @@ void RecorderStage::writer_loop() {
     for (int k = 0; k < 5; ++k)
       if (r.has[k]) *dst[k] = *src[k];
     Status s = writer_->write_frame(view);
-    if (s.is_ok()) s = writer_->write_pose(view.pose);
+    if (s.is_ok() && config_.poses == "frame") s = writer_->write_pose(view.pose);
     if (s.is_ok())
       recorded_.fetch_add(1, std::memory_order_relaxed);
     else if (write_error_.is_ok())

@@ -355,9 +355,8 @@ Status read_stereo_calibration(const std::string& path, const std::string& right
   }
   if (!ros && !euroc)
     return Status::make(StatusCode::kInvalidArgument,
-                        "%s:1: not a calibration alight reads (a Kalibr camchain with cam0 and "
-                        "cam1, an EuRoC sensor.yaml with T_BS and intrinsics, or a ROS "
-                        "camera_info with camera_matrix)",
+                        "%s:1: not a calibration alight reads (Kalibr camchain: cam0, cam1; "
+                        "EuRoC sensor.yaml: T_BS, intrinsics; ROS camera_info: camera_matrix)",
                         path.c_str());
   if (right_path.empty())
     return Status::make(StatusCode::kInvalidArgument,

@@ -69,9 +69,7 @@ Status DatasetReader::load_poses() {
   }
   std::vector<CsvLine> lines;
   bool truncated = false;
-  const char* how =
-      "a dataset without poses cannot place its frames in the world (replay it with "
-      "poses=none, e.g. --set driver.poses=none, only for a rig that does not move)";
+  const char* how = "no poses (a rig that does not move replays with poses=none)";
   if (!replay::read_csv(pose_csv, &lines, &truncated))
     return Status::make(StatusCode::kFailedPrecondition, "%s: missing: %s", pose_csv.c_str(), how);
   for (std::size_t k = 0; k < lines.size(); ++k) {
@@ -90,8 +88,8 @@ Status DatasetReader::load_poses() {
     poses_.push_back(p);
   }
   if (poses_.empty())
-    return Status::make(StatusCode::kFailedPrecondition, "%s: no valid pose rows: %s",
-                        pose_csv.c_str(), how);
+    return Status::make(StatusCode::kFailedPrecondition, "%s: no valid rows: %s", pose_csv.c_str(),
+                        how);
   return Status::ok();
 }
 

@@ -40,11 +40,13 @@ Status DatasetWriter::open(const std::string& dir, const RigCalibration& calib,
       return Status::make(StatusCode::kNotFound, "%s/data.csv: cannot create", sd.c_str());
     std::fputs("#timestamp [ns],filename\n", w->csv_[s]);
   }
-  fs::create_directories(dir + "/pose", ec);
-  w->pose_csv_ = std::fopen((dir + "/pose/data.csv").c_str(), "w");
-  if (!w->pose_csv_)
-    return Status::make(StatusCode::kNotFound, "%s/pose/data.csv: cannot create", dir.c_str());
-  std::fputs("#timestamp [ns],p_x [m],p_y [m],p_z [m],q_w,q_x,q_y,q_z\n", w->pose_csv_);
+  if (config.write_poses) {
+    fs::create_directories(dir + "/pose", ec);
+    w->pose_csv_ = std::fopen((dir + "/pose/data.csv").c_str(), "w");
+    if (!w->pose_csv_)
+      return Status::make(StatusCode::kNotFound, "%s/pose/data.csv: cannot create", dir.c_str());
+    std::fputs("#timestamp [ns],p_x [m],p_y [m],p_z [m],q_w,q_x,q_y,q_z\n", w->pose_csv_);
+  }
   *out = std::move(w);
   return Status::ok();
 }
@@ -99,7 +101,8 @@ Status DatasetWriter::write_frame(const Frame& f) {
 }
 
 Status DatasetWriter::write_pose(const Pose& p) {
-  if (!pose_csv_) return Status(StatusCode::kFailedPrecondition, "dataset writer: closed");
+  if (!pose_csv_)
+    return Status(StatusCode::kFailedPrecondition, "dataset writer: closed, or no write_poses");
   if (p.stamp_ns <= last_pose_ns_)
     return Status::make(
         StatusCode::kInvalidArgument, "dataset writer: pose stamp %" PRId64 " not after %" PRId64,

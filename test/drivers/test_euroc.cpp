@@ -215,8 +215,9 @@ TEST_F(Euroc, ReplaysThroughTheLandingGraph) {
   EXPECT_EQ(sum.frames, 9u);
   for (const auto& n : sum.nodes) {
     EXPECT_EQ(n.failures, 0u) << n.name << ": " << n.first_error;
-    if (n.name == "disparity" || n.name == "cloud" || n.name == "grid")
+    if (n.name == "disparity" || n.name == "cloud" || n.name == "grid") {
       EXPECT_EQ(n.calls, 9u) << n.name;
+    }
   }
   const auto* driver = dynamic_cast<const engine::Reporter*>(graph->find("driver")->stage.get());
   ASSERT_NE(driver, nullptr);

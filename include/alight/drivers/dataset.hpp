@@ -59,6 +59,7 @@ class DatasetWriter {
     bool write_rgb = true;
     bool write_depth = true;
     bool write_labels = true;
+    bool write_poses = true;  // pose/data.csv (false: a source without odometry; no poses)
     DepthFormat depth_format = DepthFormat::kPng16Mm;
     int png_compression = 1;  // 0-9; 1 is fast and still lossless
   };
@@ -71,7 +72,8 @@ class DatasetWriter {
   // Writes the frame's images (streams whose Mat is empty are skipped) and one row per stream.
   // Stamps must increase strictly.
   Status write_frame(const Frame& frame);
-  // Appends to pose/data.csv; stamps must increase strictly.
+  // Appends to pose/data.csv; stamps must increase strictly. kFailedPrecondition without
+  // write_poses.
   Status write_pose(const Pose& pose);
   Status write_ground_truth(const GroundTruthMap& map);
   // Flushes and closes the CSV files; the destructor calls it too.

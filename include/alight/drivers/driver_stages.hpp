@@ -121,9 +121,15 @@ class ReplaySourceStage final : public engine::Stage, public engine::Reporter {
   bool ended_ = false;
 };
 
-// recorder — writes every Frame it receives as a dataset; flushed and closed on stop.
+// recorder — writes every Frame it receives as a dataset (alight's layout); flushed and closed
+// on stop. Any source can feed it: streams a frame lacks (a stereo camera has no depth, labels
+// or RGB) are not written, and the calibration is the board's rig as the source published it.
 //   inputs: frame (Frame)
-//   params: out_dir, ring (frames buffered for the writer, 1..256, default 8)
+//   params: out_dir, ring (frames buffered for the writer, 1..256, default 8),
+//           depth_format (png16_mm | tiff_float, default png16_mm; tiff_float replays bit for
+//           bit), poses (frame | none, default frame: each frame's pose into pose/data.csv;
+//           none for a source without odometry, whose replay then needs poses=none)
+//   example: {name: rec, stage: recorder, params: {out_dir: /data/flight1}}
 //   threads: process() copies the frame into a preallocated ring slot (no allocation once the
 //   slots have the frame's sizes) and hands the slot to a writer thread (started in start(),
 //   joined in stop()) through a lock-free SPSC queue; the writer thread encodes the PNGs and
@@ -137,6 +143,8 @@ class RecorderStage final : public engine::Stage {
   struct Config {
     std::string out_dir = "out/recording";
     std::int64_t ring = 8;
+    std::string depth_format = "png16_mm";
+    std::string poses = "frame";
   };
   RecorderStage();
   ~RecorderStage() override;
