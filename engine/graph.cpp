@@ -325,6 +325,11 @@ Status Graph::build(GraphSpec spec, const StageRegistry& registry, std::unique_p
     node->idle_spin_predicted = ns.idle_spin_predicted;
     node->deadline_ns = static_cast<TimeNs>(ns.deadline_ms * 1e6);
     node->on_miss = ns.on_miss;
+    if (ns.on_miss == OnMiss::kDegrade && !node->stage->can_degrade())
+      return err(ns.loc,
+                 "node '%s': on_miss: degrade, but stage '%s' has no degraded mode (use continue "
+                 "or skip_next)",
+                 ns.name, ns.type);
     node->rate_hz = ns.rate_hz;
     // No required input: a source (its inputs, if any, must be feedback; checked below).
     node->source = true;

@@ -157,6 +157,40 @@ TEST(Graph, DuplicateNode) {
   EXPECT_NE(e.find("duplicate"), std::string::npos) << e;
 }
 
+// on_miss: degrade only where the stage has a degraded mode (Stage::can_degrade): busy has
+// one, join and seq_check do not, and a policy that would change nothing is an error.
+TEST(Graph, DegradeNeedsAStageThatCanDegrade) {
+  const std::string head =
+      "nodes:\n"
+      "  - {name: src, stage: counter_source}\n";
+  const std::string edges =
+      "edges:\n"
+      "  - {from: src.out, to: work.in}\n";
+  EXPECT_EQ(build_error(head + "  - {name: work, stage: busy, deadline_ms: 1, on_miss: degrade}\n" +
+                        edges),
+            "");
+  const auto e = build_error(head +
+                             "  - {name: work, stage: seq_check, deadline_ms: 1,\n"
+                             "     on_miss: degrade}\n" +
+                             edges);
+  EXPECT_NE(e.find("g.yaml:3"), std::string::npos) << e;
+  EXPECT_NE(e.find("node 'work'"), std::string::npos) << e;
+  EXPECT_NE(e.find("'seq_check' has no degraded mode"), std::string::npos) << e;
+  // The other policies stay open to every stage.
+  EXPECT_EQ(build_error(head + "  - {name: work, stage: seq_check, on_miss: skip_next}\n" + edges),
+            "");
+  // A C++ graph's stage instance is checked the same way.
+  GraphSpec spec;
+  spec.add_node("src", std::make_unique<testing::CounterSource>());
+  spec.add_node("work", std::make_unique<testing::SeqCheckSink>()).on_miss = OnMiss::kDegrade;
+  spec.connect("src.out", "work.in");
+  std::unique_ptr<Graph> g;
+  const Status s = Graph::build(std::move(spec), test_registry(), &g);
+  EXPECT_FALSE(s.is_ok());
+  EXPECT_NE(std::string(s.message()).find("has no degraded mode"), std::string::npos)
+      << s.message();
+}
+
 TEST(Graph, SyntaxErrorNamesLine) {
   const auto e = build_error("nodes:\n  - {name: a, stage: [\n");
   EXPECT_NE(e.find("g.yaml:"), std::string::npos) << e;

@@ -34,7 +34,8 @@ class Context {
   std::uint64_t seq() const { return header_.seq; }
   // Sources: sets the sensor timestamp of the frame being emitted (defaults to now_ns()).
   void set_stamp_ns(TimeNs t) { header_.stamp_ns = t; }
-  // True after a deadline miss when the node's policy is degrade: do less work.
+  // True after a deadline miss when the node's policy is degrade: do less work (a stage that
+  // does says so with Stage::can_degrade()).
   bool degraded() const { return degraded_; }
   const std::string& node_name() const { return *node_name_; }
 
@@ -106,6 +107,9 @@ class Stage {
   virtual Status start(StartContext&) { return Status::ok(); }
   virtual Status process(Context& ctx) = 0;
   virtual void stop() {}
+  // Whether process() does less work when Context::degraded() says so. Graph::build refuses
+  // `on_miss: degrade` on a node whose stage does not: the policy would change nothing.
+  virtual bool can_degrade() const { return false; }
 
   const std::vector<InputBase*>& inputs() const { return inputs_; }
   const std::vector<OutputBase*>& outputs() const { return outputs_; }

@@ -62,6 +62,7 @@ class BusyStage final : public Stage {
     return Status::ok();
   }
   Status process(Context& ctx) override;
+  bool can_degrade() const override { return true; }
 
   Input<Tick> in{this, "in"};
   Output<Tick> out{this, "out"};

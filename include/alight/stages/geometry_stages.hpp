@@ -104,6 +104,7 @@ class MlsStage final : public CloudFilterStage<kernels::MovingLeastSquares> {
   static void declare(engine::ParamTable<Config>& t);
   Status configure(const Config& c);
   Status process(engine::Context& ctx) override;
+  bool can_degrade() const override { return true; }
 };
 
 // veto — the geometric evidence that the network cannot overrule: every stereo point of the
