@@ -3,7 +3,8 @@
 #   - README.md, docs/ or models/ speak of how the project was made (rounds or passes of work,
 #     sessions, tickets, issue or PR numbers, "since fixed", "no longer", "previously"): the
 #     docs describe the product as it is; its history belongs in commit messages;
-#   - a CMake option(...) is read by no build file (a dead option).
+#   - a CMake option(...) is read by no build file (a dead option);
+#   - docs/guide.md's example stage is not test/engine/test_guide_stage.cpp's code.
 # Called by tools/check-format.sh, so `tools/dev test` (CI) runs it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -44,6 +45,21 @@ for entry in "${patterns[@]}"; do
     done <<<"$hits"
   fi
 done
+
+# --- docs/guide.md's example stage is test/engine/test_guide_stage.cpp's, line for line ------
+guide=docs/guide.md example=test/engine/test_guide_stage.cpp
+if [ -f "$guide" ] && [ -f "$example" ]; then
+  snippet=$(awk '/^```cpp$/ {on = 1; next} on && /^```$/ {exit} on' "$guide")
+  first=$(echo "$snippet" | head -n 1)
+  start=$(grep -nxF -- "$first" "$example" | head -n 1 | cut -d: -f1)
+  if [ -z "$snippet" ] || [ -z "$start" ] ||
+    ! diff <(echo "$snippet") <(tail -n "+$start" "$example" | head -n "$(echo "$snippet" | wc -l)") \
+      >/dev/null; then
+    fail=1
+    line=$(grep -n '^```cpp$' "$guide" | head -n 1 | cut -d: -f1)
+    echo "$guide:${line:-1}: the example stage differs from $example (copy it over)"
+  fi
+fi
 
 # --- CMake options that no build file reads --------------------------------------------------
 build_files=$(files 'CMakeLists.txt' '*/CMakeLists.txt' '*.cmake' | sort -u)
