@@ -19,7 +19,8 @@
 //                                      # the next expected arrival (learnt from the last
 //                                      # ones), spin until idle_spin_us / 2 after it, then sleep
 //       deadline_ms: 5                 # budget per process() call; 0 = none
-//       on_miss: continue              # continue | skip_next | degrade
+//       on_miss: continue              # continue | skip_next | degrade (degrade: only on a
+//                                      # stage that has a degraded mode, Stage::can_degrade)
 //       rate_hz: 30                    # sources only: tick rate; 0 = as fast as allowed
 //   edges:
 //     - from: src.out                  # node.port
