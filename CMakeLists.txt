@@ -9,6 +9,9 @@ option(ALIGHT_WITH_PCL_REFERENCE "Build PCL 1.13 equivalence tests and benchmark
 # The engine and the point-cloud/map kernels with their tests, without OpenCV, the vision
 # stages, the drivers and the tools: what `tools/dev cross` builds for aarch64 (Jetson).
 option(ALIGHT_CORE_ONLY "Build only the engine and the kernels (and their tests)" OFF)
+# Camera sources (drivers/v4l2, drivers/libcamera; docs/cameras.md), not part of the core build.
+option(ALIGHT_WITH_V4L2 "V4L2 camera source (v4l2_source) and alight cameras" ON)
+option(ALIGHT_WITH_LIBCAMERA "libcamera camera source (libcamera_source; libcamera-dev)" ON)
 set(ALIGHT_SANITIZE "" CACHE STRING "Sanitizer build: address (ASan+UBSan), thread (TSan) or empty")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -39,6 +42,14 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 if(NOT ALIGHT_CORE_ONLY)
   find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d dnn)
+  if(ALIGHT_WITH_LIBCAMERA)
+    find_package(PkgConfig REQUIRED)
+    pkg_check_modules(LIBCAMERA IMPORTED_TARGET libcamera)
+    if(NOT LIBCAMERA_FOUND)
+      message(FATAL_ERROR "ALIGHT_WITH_LIBCAMERA: libcamera not found by pkg-config; install "
+        "libcamera-dev (tools/setup.sh) or configure with -DALIGHT_WITH_LIBCAMERA=OFF")
+    endif()
+  endif()
 endif()
 if(ALIGHT_WITH_TBB)
   find_package(TBB REQUIRED)

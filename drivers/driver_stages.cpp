@@ -10,6 +10,12 @@
 #include "alight/engine/spin_pause.hpp"
 #include "alight/stages/messages.hpp"
 #include "driver_internal.hpp"
+#if ALIGHT_WITH_V4L2
+#include "alight/drivers/v4l2_source.hpp"
+#endif
+#if ALIGHT_WITH_LIBCAMERA
+#include "alight/drivers/libcamera_source.hpp"
+#endif
 
 namespace alight::drivers {
 
@@ -462,6 +468,12 @@ void register_driver_stages(engine::StageRegistry& r) {
                         "flies a simulated quadrotor on the mission's commands (Frames, status)");
   r.add<ReplaySourceStage>("replay_source", "replays a recorded dataset (Frames)");
   r.add<RecorderStage>("recorder", "writes Frames as a dataset");
+#if ALIGHT_WITH_V4L2
+  register_v4l2_stages(r);
+#endif
+#if ALIGHT_WITH_LIBCAMERA
+  register_libcamera_stages(r);
+#endif
 }
 
 }  // namespace alight::drivers

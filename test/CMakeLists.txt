@@ -17,6 +17,12 @@ set_tests_properties(EvalLandingScript PROPERTIES LABELS test_tools TIMEOUT 60)
 add_test(NAME RunExitStatusScript
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_run_exit_status.sh $<TARGET_FILE:alight>)
 set_tests_properties(RunExitStatusScript PROPERTIES LABELS test_tools TIMEOUT 60)
+# `alight cameras` lists what this machine has and says so when there is nothing.
+if(ALIGHT_WITH_V4L2 AND ALIGHT_WITH_LIBCAMERA)
+  add_test(NAME CamerasCommand
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_cameras.sh $<TARGET_FILE:alight>)
+  set_tests_properties(CamerasCommand PROPERTIES LABELS test_tools TIMEOUT 60)
+endif()
 if(ALIGHT_WITH_PCL_REFERENCE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/pcl_reference/CMakeLists.txt)
   add_subdirectory(pcl_reference)
 endif()

@@ -12,7 +12,7 @@ set -euo pipefail
 cross=0
 packages=(build-essential cmake pkg-config clang-format
   libeigen3-dev libopencv-dev libyaml-cpp-dev libtbb-dev libboost-dev liblzf-dev
-  libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev)
+  libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev libcamera-dev)
 for arg in "$@"; do
   case "$arg" in
     --pcl) packages+=(libpcl-dev) ;;
