@@ -376,7 +376,21 @@ Status read_stereo_calibration(const std::string& path, const std::string& right
   return Status::ok();
 }
 
+namespace {
+Status rectify_stereo_impl(const StereoCalibration& in, StereoRectification* out);
+}  // namespace
+
 Status rectify_stereo(const StereoCalibration& in, StereoRectification* out) {
+  try {
+    return rectify_stereo_impl(in, out);
+  } catch (const cv::Exception& e) {
+    return Status::make(StatusCode::kInvalidArgument, "%s: rectification failed: %s",
+                        in.source.c_str(), e.what());
+  }
+}
+
+namespace {
+Status rectify_stereo_impl(const StereoCalibration& in, StereoRectification* out) {
   const PinholeCamera& l = in.left.camera;
   const PinholeCamera& r = in.right.camera;
   if (l.width != r.width || l.height != r.height)
@@ -429,6 +443,16 @@ Status rectify_stereo(const StereoCalibration& in, StereoRectification* out) {
                            l.cx == r.cx && l.cy == r.cy &&
                            (R - Eigen::Matrix3d::Identity()).norm() < 1e-9 &&
                            std::abs(t.y()) < 1e-9 && std::abs(t.z()) < 1e-9;
+    if (t.x() > 0)
+      return Status::make(StatusCode::kInvalidArgument,
+                          "%s: cam1 is to the left of cam0 (cam0 must be the left camera)",
+                          in.source.c_str());
+    // stereoRectify aligns the rectified x axis with the baseline, whatever its direction.
+    if (std::abs(t.x()) < std::max(std::abs(t.y()), std::abs(t.z())))
+      return Status::make(StatusCode::kInvalidArgument,
+                          "%s: the baseline (%g, %g, %g) m is not horizontal: a vertical "
+                          "stereo pair is not supported",
+                          in.source.c_str(), -t.x(), -t.y(), -t.z());
     if (rectified) {
       baseline = -t.x();
     } else {
@@ -451,19 +475,8 @@ Status rectify_stereo(const StereoCalibration& in, StereoRectification* out) {
       for (int i = 0; i < 3; ++i)
         for (int j = 0; j < 3; ++j) R_rect_C0(i, j) = R1.at<double>(i, j);
       o.remap = true;
-      // stereoRectify puts the right camera on the side the baseline points to; a rig whose
-      // cam1 is on the left comes out with the rectified x axis reversed.
-      if (std::abs(t.x()) < std::max(std::abs(t.y()), std::abs(t.z())))
-        return Status::make(StatusCode::kInvalidArgument,
-                            "%s: the baseline (%g, %g, %g) m is not horizontal: a vertical "
-                            "stereo pair is not supported",
-                            in.source.c_str(), -t.x(), -t.y(), -t.z());
     }
     what = "the cameras' poses give";
-    if (t.x() > 0)
-      return Status::make(StatusCode::kInvalidArgument,
-                          "%s: cam1 is to the left of cam0 (cam0 must be the left camera)",
-                          in.source.c_str());
   }
   if (!(baseline > 0 && baseline < 10))
     return Status::make(StatusCode::kInvalidArgument, "%s: %s a baseline of %g m (need (0, 10))",
@@ -480,5 +493,6 @@ Status rectify_stereo(const StereoCalibration& in, StereoRectification* out) {
   *out = std::move(o);
   return Status::ok();
 }
+}  // namespace
 
 }  // namespace alight::drivers

@@ -291,6 +291,46 @@ TEST(CalibrationFormats, ErrorsNameFileLineAndField) {
                "other.yaml:1: not a calibration alight reads");
 }
 
+// Garbage in any calibration file gives an error naming the file, never a crash or an
+// exception (yaml-cpp throws on malformed input; the readers catch it).
+TEST(CalibrationFormats, RandomBytesGiveErrorsNotCrashes) {
+  TempDir dir("calib_garbage");
+  const StereoCalibration c = euroc_rig();
+  const std::string kal = dir.str() + "/camchain.yaml", l = dir.str() + "/l.yaml",
+                    r = dir.str() + "/r.yaml", ros = dir.str() + "/ros.yaml";
+  write_kalibr(kal, c);
+  testing::write_sensor_yaml(l, "cam0", c.left.T_B_C, c.left.camera);
+  testing::write_sensor_yaml(r, "cam1", c.right.T_B_C, c.right.camera);
+  write_camera_info(ros, "left", c.left.camera, cv::Mat::eye(3, 3, CV_64F),
+                    (cv::Mat_<double>(3, 4) << 400, 0, 320, 0, 0, 400, 240, 0, 0, 0, 1, 0));
+  std::uint64_t state = 4242;
+  auto next = [&] {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<unsigned>(state >> 33);
+  };
+  int errors = 0;
+  for (const std::string& path : {kal, l, ros}) {
+    std::stringstream ss;
+    ss << std::ifstream(path).rdbuf();
+    const std::string good = ss.str();
+    for (int trial = 0; trial < 150; ++trial) {
+      std::string bytes = good;
+      for (int k = 0; k < 4; ++k) bytes[next() % bytes.size()] = static_cast<char>(next() % 128);
+      std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+      StereoCalibration out;
+      const Status s = read_stereo_calibration(path, path == kal ? "" : r, &out);
+      if (!s.is_ok()) {
+        ++errors;
+        EXPECT_NE(std::string(s.message()).find(dir.str()), std::string::npos) << s.message();
+        continue;
+      }
+      StereoRectification rect;
+      (void)rectify_stereo(out, &rect);
+    }
+  }
+  EXPECT_GT(errors, 100);
+}
+
 // replay_source's calibration override: a Kalibr camchain of the EuRoC folder's own rig
 // replays the same images as its sensor.yaml files.
 TEST(CalibrationFormats, ReplayWithAKalibrCamchainMatchesTheSensorYamls) {

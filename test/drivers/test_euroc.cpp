@@ -102,6 +102,7 @@ TEST_F(Euroc, RectifiesTheRawPairBackToTheRenderedOne) {
 
   Frame f, ideal_frame;
   std::size_t k = 0;
+  double worst = 0;
   for (std::size_t i = 0; i < r->num_frames(); ++i) {
     ASSERT_TRUE(r->read(i, f).is_ok());
     while (truth.stamps[k] != f.stamp_ns) ++k;
@@ -113,6 +114,7 @@ TEST_F(Euroc, RectifiesTheRawPairBackToTheRenderedOne) {
     const cv::Mat want_r =
         ideal_in_rectified(ideal_frame.right, ideal.right, rig.right, T_ideal_rect.linear());
     const double dl = mean_abs_diff(f.left, want_l, 6), dr = mean_abs_diff(f.right, want_r, 6);
+    worst = std::max({worst, dl, dr});
     EXPECT_LT(dl, 2.5) << "frame " << i;
     EXPECT_LT(dr, 2.5) << "frame " << i;
     // The pose is the body's: the ground truth's IMU pose composed with imu0's T_BS.
@@ -120,6 +122,7 @@ TEST_F(Euroc, RectifiesTheRawPairBackToTheRenderedOne) {
     EXPECT_LT((f.pose.T_W_B.matrix() - want.T_W_B.matrix()).norm(), 1e-6) << "frame " << i;
     EXPECT_TRUE(f.rgb.empty() && f.depth.empty() && f.labels.empty());
   }
+  std::printf("rectified vs rendered: worst mean |difference| %.2f grey levels\n", worst);
   // Against a control: without rectification the raw images are far from the rendered view.
   const cv::Mat raw =
       cv::imread(mav + "/cam0/data/" + std::to_string(f.stamp_ns) + ".png", cv::IMREAD_GRAYSCALE);
