@@ -208,16 +208,19 @@ TEST(V4l2Source, ExactPairCountsWithAllFramesDelivered) {
   right.seed = 2;
   fake.add_node("/dev/video0", left);
   fake.add_node("/dev/video1", right);
+  // The left camera is unplugged after exposure 15, so a run that pairs too few frames ends
+  // (and fails below) instead of waiting for more.
   Script l, r;
-  for (int i = 0; i < 12; ++i) {
+  for (int i = 0; i < 16; ++i) {
     const TimeNs t = kT0 + i * kPeriod;
     if (i != 7) l.push_back({static_cast<std::uint32_t>(i), t});
-    if (i != 4) r.push_back({static_cast<std::uint32_t>(i), t - 3'000'000});
+    if (i != 4 && i < 12) r.push_back({static_cast<std::uint32_t>(i), t - 3'000'000});
   }
+  l.push_back(kUnplug);
   fake.script("/dev/video0", l);
   fake.script("/dev/video1", r);
   GraphRun run;
-  // frames: 8 stops before either camera runs dry: exposures 0-3, 5, 6, 8, 9.
+  // frames: 8 stops before the unplug: exposures 0-3, 5, 6, 8, 9.
   run_graph(fake,
             "calibration: '" + write_rig(tmp) +
                 "', device: /dev/video0, device_right: /dev/video1, fps: 30, frames: 8",
@@ -227,7 +230,8 @@ TEST(V4l2Source, ExactPairCountsWithAllFramesDelivered) {
   for (const Frame& f : run.frames)
     exposures.push_back(static_cast<int>((f.stamp_ns - kT0 + kPeriod / 2) / kPeriod));
   EXPECT_EQ(exposures, (std::vector<int>{0, 1, 2, 3, 5, 6, 8, 9}));
-  EXPECT_EQ(run.source->unmatched(), 2u);  // left 4, right 7
+  EXPECT_EQ(run.source->unmatched(), 2u);    // left 4, right 7
+  EXPECT_FALSE(run.source->disconnected());  // it stopped at frames: 8
 }
 
 TEST(V4l2Source, UnpluggedCameraEndsTheGraphWithTheRecordingFlushed) {
