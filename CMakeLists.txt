@@ -30,7 +30,9 @@ if(CMAKE_BUILD_TYPE STREQUAL "Release")
 endif()
 
 if(ALIGHT_SANITIZE STREQUAL "address")
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  # UBSan findings stop the test (no recovery), so a CTest run cannot pass over one.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 elseif(ALIGHT_SANITIZE STREQUAL "thread")
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
