@@ -10,5 +10,8 @@ target_link_libraries(alight_alloc_counter PUBLIC alight_headers)
 find_package(nlohmann_json 3 REQUIRED)
 target_link_libraries(alight_engine PUBLIC nlohmann_json::nlohmann_json)
 
-# Generic stages for testing the engine on its own (and the placeholder demo graph).
-alight_library(alight_engine_testing ${CMAKE_CURRENT_SOURCE_DIR}/testing alight_engine)
+# Generic stages for testing the engine on its own: the engine's tests and benchmarks and the
+# test build of the CLI (tools/CMakeLists.txt) link them; the product's stage catalogue does not.
+if(ALIGHT_BUILD_TESTS OR ALIGHT_BUILD_BENCHMARKS)
+  alight_library(alight_engine_testing ${CMAKE_CURRENT_SOURCE_DIR}/testing alight_engine)
+endif()

@@ -1,6 +1,5 @@
 #include "alight/stages/builtin.hpp"
 
-#include "alight/engine/testing_stages.hpp"
 #include "alight/stages/geometry_stages.hpp"
 #include "alight/stages/map_stages.hpp"
 #include "alight/stages/mission_stage.hpp"
@@ -9,7 +8,6 @@
 namespace alight::stages {
 
 void register_builtin_stages(engine::StageRegistry& r) {
-  engine::testing::register_testing_stages(r);
   r.add<SegmentStage>("segment", "BiSeNetV2 semantic labels of the RGB image (or ground truth)");
   r.add<DisparityStage>("disparity", "rectification + StereoSGBM, or disparity from depth");
   r.add<CloudStage>("cloud", "disparity to points in S, labelled through K_rgb * T_RGB_S");

@@ -15,7 +15,7 @@ add_test(NAME EvalLandingScript COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/t
 set_tests_properties(EvalLandingScript PROPERTIES LABELS test_tools TIMEOUT 60)
 # `alight run` exits 3 when a stage's process() fails, 0 on a clean run, 1 on a bad graph.
 add_test(NAME RunExitStatusScript
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_run_exit_status.sh $<TARGET_FILE:alight>)
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_run_exit_status.sh $<TARGET_FILE:alight_test_cli>)
 set_tests_properties(RunExitStatusScript PROPERTIES LABELS test_tools TIMEOUT 60)
 # `alight cameras` lists what this machine has and says so when there is nothing.
 if(ALIGHT_WITH_V4L2 AND ALIGHT_WITH_LIBCAMERA)

@@ -1,10 +1,9 @@
 // alight stages — lists every registered stage type with its parameters.
 #include <cstdio>
 
-#include "alight/drivers/driver_stages.hpp"
-#include "alight/stages/builtin.hpp"
 #include "cli.hpp"
 #include "command.hpp"
+#include "run_hooks.hpp"
 
 namespace alight::tools {
 namespace {
@@ -15,8 +14,7 @@ int stages_main(int argc, char** argv) {
   a.positional("TYPE", "show only this stage type", &only, false);
   if (int rc = a.parse(argc, argv); rc >= 0) return rc;
   engine::StageRegistry registry;
-  stages::register_builtin_stages(registry);
-  drivers::register_driver_stages(registry);
+  register_cli_stages(registry);
   bool found = false;
   for (const auto& [type, info] : registry.all()) {
     if (!only.empty() && type != only) continue;

@@ -14,8 +14,12 @@ namespace alight::tools {
 // keyed by node name ("" when none).
 std::string collect_run_reports(engine::Graph& graph, bool json_mode);
 
-// Loads a graph file, applies "node.param=value" overrides in order, and builds it with every
-// built-in and driver stage registered.
+// The stage types the CLI offers: every built-in and driver stage; in the test build of the
+// CLI (alight_test_cli, ALIGHT_ENGINE_TEST_STAGES) the engine's testing stages too.
+void register_cli_stages(engine::StageRegistry& registry);
+
+// Loads a graph file, applies "node.param=value" overrides in order, and builds it with the
+// CLI's stage types (register_cli_stages).
 Status build_graph_file(const std::string& path, const std::vector<std::string>& overrides,
                         std::unique_ptr<engine::Graph>* out);
 

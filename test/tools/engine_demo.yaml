@@ -1,5 +1,6 @@
-# The engine on its own: a 200 Hz counter through two busy stages into a checking sink.
-# alight run graphs/engine_demo.yaml --trace /tmp/t.json
+# The engine on its own: a 200 Hz counter through two busy stages into a checking sink. Its
+# stages are the engine's testing stages, which only the test build of the CLI offers:
+#   build/tools/alight_test_cli run test/tools/engine_demo.yaml --trace /tmp/t.json
 name: engine_demo
 clock: realtime
 nodes:

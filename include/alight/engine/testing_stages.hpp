@@ -1,6 +1,8 @@
 // Generic stages that exercise the engine without any vision code: a fixed-rate counter
 // source, a busy stage with a configurable cost, a two-input join and a sink that checks
-// sequence numbers. Used by the engine tests, the engine benchmarks and graphs/engine_demo.yaml.
+// sequence numbers. Used by the engine tests, the engine benchmarks and the test build of the
+// CLI (alight_test_cli: test/tools/, test/tools/engine_demo.yaml); not in the product's
+// stage catalogue.
 #pragma once
 
 #include <cstdint>
