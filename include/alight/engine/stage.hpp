@@ -1,12 +1,12 @@
 // The Stage interface. A stage is a class with typed port members and a nested Config.
 //
-// Lifecycle: configure(const Config&) → start(StartContext&) (the only place that may
-// allocate) → process(Context&) repeatedly → stop(). process() must not allocate, lock or
-// throw; the engine counts allocations made inside it (see alloc_counter.hpp) and reports
-// them in the run summary.
+// Lifecycle: configure(const Config&) → start(StartContext&) → process(Context&) repeatedly
+// → stop(). configure() and start() may allocate (kernels, buffers, message pools); process()
+// must not allocate, lock or throw: the engine counts allocations made inside it (see
+// alloc_counter.hpp) and reports them in the run summary.
 //
-// Scheduling: a stage with no inputs is a source; the engine calls it at its node's rate
-// (realtime) or as fast as back-pressure allows (deterministic replay), and it ends the
+// Scheduling: a stage with no required input is a source; the engine calls it at its node's
+// rate (realtime) or as fast as back-pressure allows (deterministic replay), and it ends the
 // stream by returning kEndOfStream. Any other stage runs once per frame: when every required
 // input holds a message of the same frame (seq); optional inputs contribute what they hold.
 #pragma once
