@@ -253,6 +253,38 @@ TEST_F(BrokenDataset, MissingPoseFileAndStream) {
   EXPECT_TRUE(has_error(r, "cam1/data.csv", "missing")) << all_errors(r);
 }
 
+// The replay rules in alight's layout: no poses is an error unless poses_none; a cam0 row
+// without its cam1 row is skipped and counted.
+TEST_F(BrokenDataset, ReplayWithoutPosesNeedsPosesNone) {
+  fs::remove(p("pose/data.csv"));
+  std::unique_ptr<DatasetReader> r;
+  const Status s = DatasetReader::open(dir.str(), &r);
+  ASSERT_FALSE(s.is_ok());
+  EXPECT_NE(std::string(s.message()).find("pose/data.csv: missing: no poses"), std::string::npos)
+      << s.message();
+  DatasetReadOptions o;
+  o.poses_none = true;
+  ASSERT_TRUE(DatasetReader::open(dir.str(), o, &r).is_ok());
+  Frame f;
+  ASSERT_TRUE(r->read(2, f).is_ok());
+  EXPECT_TRUE(f.pose.T_W_B.isApprox(Transform::Identity()));
+}
+
+TEST_F(BrokenDataset, ARowWithoutItsRightImageIsSkippedAndCounted) {
+  const std::string csv = read_text(p("cam1/data.csv"));
+  const std::string t = stamp(1, 1);
+  const auto at = csv.find("\n" + t + ",");
+  ASSERT_NE(at, std::string::npos);
+  write_text(p("cam1/data.csv"), csv.substr(0, at + 1) + csv.substr(csv.find('\n', at + 1) + 1));
+  std::unique_ptr<DatasetReader> r;
+  ASSERT_TRUE(DatasetReader::open(dir.str(), &r).is_ok());
+  EXPECT_EQ(r->skipped_without_right(), 1u);
+  EXPECT_EQ(r->num_frames(), 2u);
+  for (std::size_t i = 0; i < r->num_frames(); ++i)
+    EXPECT_NE(std::to_string(r->frame_stamp_ns(i)), t);
+  EXPECT_TRUE(has_error(check_dataset(dir.str()), "cam0/data.csv:", "no cam1 image"));
+}
+
 }  // namespace
 }  // namespace alight::drivers
 
