@@ -1,6 +1,7 @@
 // V4l2Capture (mmap streaming) and StereoPairer; see v4l2.hpp.
 #include <fcntl.h>
 #include <sys/mman.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cmath>
@@ -29,6 +30,9 @@ V4l2Capture::~V4l2Capture() {
   for (const Buffer& b : buffers_)
     if (b.data) dev_.munmap(b.data, b.length);
   buffers_.clear();
+  for (int fd : dmabuf_fds_)
+    if (fd >= 0) ::close(fd);
+  dmabuf_fds_.clear();
   if (fd_ >= 0) {
     if (!disconnected_) {  // give the buffers back to the driver
       v4l2_requestbuffers r{};
@@ -137,6 +141,21 @@ Status V4l2Capture::setup() {
     void* p = dev_.mmap(b.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, b.m.offset);
     if (p == MAP_FAILED) return fail_errno("mmap");
     buffers_[i] = Buffer{p, b.length};
+  }
+  // DMABUF export where the driver supports it; a driver without it is no error.
+  dmabuf_fds_.assign(req.count, -1);
+  for (std::uint32_t i = 0; i < req.count; ++i) {
+    v4l2_exportbuffer e{};
+    e.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    e.index = i;
+    e.flags = O_RDONLY | O_CLOEXEC;
+    if (dev_.ioctl(fd_, VIDIOC_EXPBUF, &e) != 0) break;
+    dmabuf_fds_[i] = e.fd;
+  }
+  if (!dmabuf_fds_.empty() && dmabuf_fds_.back() < 0) {  // all or none
+    for (int& fd : dmabuf_fds_)
+      if (fd >= 0) ::close(fd);
+    dmabuf_fds_.assign(req.count, -1);
   }
   for (std::uint32_t i = 0; i < req.count; ++i) {
     v4l2_buffer b{};

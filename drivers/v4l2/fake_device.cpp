@@ -348,6 +348,13 @@ int FakeV4l2::do_ioctl(Node& n, unsigned long request, void* arg) {
                                                    : 0;
       return 0;
     }
+    case VIDIOC_EXPBUF: {
+      auto* e = static_cast<v4l2_exportbuffer*>(arg);
+      if (!n.spec.dmabuf_export) return fail(ENOTTY);
+      if (e->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || e->index >= n.bufs.size()) return fail(EINVAL);
+      e->fd = fcntl(n.bufs[e->index].memfd, F_DUPFD_CLOEXEC, 0);
+      return e->fd < 0 ? -1 : 0;
+    }
     case VIDIOC_DQBUF: {
       auto* b = static_cast<v4l2_buffer*>(arg);
       if (b->type != V4L2_BUF_TYPE_VIDEO_CAPTURE || b->memory != V4L2_MEMORY_MMAP)

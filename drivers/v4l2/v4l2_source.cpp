@@ -96,6 +96,7 @@ Status V4l2SourceStage::start(engine::StartContext& sc) {
   for (int side = 0; side < n; ++side) {
     cc.device = side == 0 ? config_.device : config_.device_right;
     ALIGHT_RETURN_IF_ERROR(V4l2Capture::open(*dev_, cc, &cap_[side]));
+    dmabuf_[side] = cap_[side]->dmabuf_exported();
   }
   epoll_fd_ = epoll_create1(EPOLL_CLOEXEC);
   if (epoll_fd_ < 0) return Status(StatusCode::kInternal, "epoll_create1 failed");
@@ -253,7 +254,8 @@ std::string V4l2SourceStage::report_text() const {
     const V4l2Stats s = stats(side);
     os << "v4l2_source: " << (side == 0 ? config_.device : config_.device_right) << ": " << s.frames
        << " frames, " << s.dropped << " dropped by the driver, " << s.errors << " with errors, "
-       << s.empty << " empty, " << s.nonmonotonic << " with stamps going back\n";
+       << s.empty << " empty, " << s.nonmonotonic << " with stamps going back"
+       << (dmabuf_[side] ? "; buffers exported as DMABUF" : "") << "\n";
   }
   os << "v4l2_source: " << emitted_ << " frames emitted";
   if (pair_) os << ", " << unmatched() << " unmatched";
@@ -274,7 +276,8 @@ std::string V4l2SourceStage::report_json() const {
     os << (side ? ", " : "") << "{\"device\": \""
        << (side == 0 ? config_.device : config_.device_right) << "\", \"frames\": " << s.frames
        << ", \"dropped\": " << s.dropped << ", \"errors\": " << s.errors
-       << ", \"empty\": " << s.empty << ", \"nonmonotonic\": " << s.nonmonotonic << "}";
+       << ", \"empty\": " << s.empty << ", \"nonmonotonic\": " << s.nonmonotonic
+       << ", \"dmabuf\": " << (dmabuf_[side] ? "true" : "false") << "}";
   }
   os << "]}";
   return os.str();

@@ -6,6 +6,7 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/epoll.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -311,6 +312,35 @@ TEST(V4l2Capture, ExposureAndGainReachTheDriver) {
   EXPECT_EQ(rig.fake.control("/dev/video0", V4L2_CID_EXPOSURE_AUTO), V4L2_EXPOSURE_MANUAL);
   EXPECT_EQ(rig.fake.control("/dev/video0", V4L2_CID_EXPOSURE_ABSOLUTE), 50);  // 100 us units
   EXPECT_EQ(rig.fake.control("/dev/video0", V4L2_CID_GAIN), 12);
+}
+
+TEST(V4l2Capture, BuffersAreExportedAsDmabufWhereTheDriverCan) {
+  for (const bool can : {true, false}) {
+    Rig rig;
+    FakeV4l2::NodeSpec sp = spec();
+    sp.dmabuf_export = can;
+    rig.fake.add_node("/dev/video0", sp);
+    rig.fake.script("/dev/video0", FakeV4l2::steady(1, 0, kT0, kPeriod));
+    ASSERT_TRUE(rig.open(small()).is_ok());
+    EXPECT_EQ(rig.cap->dmabuf_exported(), can);
+    for (std::size_t i = 0; i < rig.cap->num_buffers(); ++i) {
+      const int fd = rig.cap->dmabuf_fd(i);
+      EXPECT_EQ(fd >= 0, can) << i;
+      if (fd < 0) continue;
+      // The exported fd is the buffer: the frame the camera wrote into buffer 0 shows there.
+      if (i == 0) {
+        void* p = ::mmap(nullptr, 64 * 48, PROT_READ, MAP_SHARED, fd, 0);
+        ASSERT_NE(p, MAP_FAILED);
+        EXPECT_EQ(static_cast<const std::uint8_t*>(p)[5], FakeV4l2::pattern_pixel(3, 0, 5, 0));
+        ::munmap(p, 64 * 48);
+      }
+    }
+    std::uint32_t seq = 0;
+    TimeNs stamp = 0;
+    bool got = false;
+    ASSERT_TRUE(rig.next(&seq, &stamp, &got).is_ok());
+    EXPECT_TRUE(got);
+  }
 }
 
 // --- StereoPairer -----------------------------------------------------------------------------

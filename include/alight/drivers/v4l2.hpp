@@ -7,12 +7,13 @@
 // waited on with the real epoll in both cases: the fake's file descriptors are eventfds.
 //
 // ==Capture== mmap streaming: the device is opened non-blocking, N buffers are requested,
-// mapped and queued, and the loop dequeues one buffer when epoll says the fd is readable,
-// converts it to 8-bit grey into a caller's preallocated image, and queues it again at once.
-// Counted: sequence gaps (frames the driver dropped; 32-bit sequence numbers that wrap are
-// handled), buffers flagged V4L2_BUF_FLAG_ERROR, empty buffers (bytesused 0), and timestamps
-// that do not increase; such buffers are re-queued and not delivered. A device that goes away
-// (ENODEV, EPOLLERR) is reported as kEndOfStream with a message naming it.
+// mapped, exported as DMABUF fds where the driver can (VIDIOC_EXPBUF), and queued, and the loop
+// dequeues one buffer when epoll says the fd is readable, converts it to 8-bit grey into a caller's
+// preallocated image, and queues it again at once. Counted: sequence gaps (frames the driver
+// dropped; 32-bit sequence numbers that wrap are handled), buffers flagged V4L2_BUF_FLAG_ERROR,
+// empty buffers (bytesused 0), and timestamps that do not increase; such buffers are re-queued and
+// not delivered. A device that goes away (ENODEV, EPOLLERR) is reported as kEndOfStream with a
+// message naming it.
 //
 // ==Time== buffers stamped by the driver with V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC carry
 // CLOCK_MONOTONIC, the live engine clock's own base, and are used as they are; buffers with
@@ -99,6 +100,12 @@ class V4l2Capture {
   bool disconnected() const { return disconnected_; }
   // The driver's frame period (VIDIOC_G_PARM), 0 when it does not say.
   TimeNs frame_period_ns() const { return frame_period_ns_; }
+  // DMABUF fds of the buffers (VIDIOC_EXPBUF), for zero-copy consumers such as a GPU import;
+  // -1 each when the driver cannot export. Owned by the capture, closed with it.
+  bool dmabuf_exported() const { return !dmabuf_fds_.empty() && dmabuf_fds_[0] >= 0; }
+  int dmabuf_fd(std::size_t buffer) const {
+    return buffer < dmabuf_fds_.size() ? dmabuf_fds_[buffer] : -1;
+  }
 
   // Dequeues at most one buffer without blocking. A good buffer is converted into grey
   // (CV_8UC1 of the device's size, preallocated by the caller) with its sequence number and
@@ -125,6 +132,7 @@ class V4l2Capture {
   int fd_ = -1;
   std::uint32_t bytesperline_ = 0, sizeimage_ = 0;
   std::vector<Buffer> buffers_;
+  std::vector<int> dmabuf_fds_;
   bool streaming_ = false, disconnected_ = false;
   bool have_last_ = false;
   std::uint32_t last_sequence_ = 0;

@@ -7,8 +7,8 @@
 //
 // Implemented: QUERYCAP, ENUM_FMT, ENUM_FRAMESIZES, G_FMT, S_FMT (the nearest supported size,
 // as drivers do), S_PARM, G_CTRL/S_CTRL (exposure, gain), REQBUFS (count 0 frees; a count
-// below min_buffers is raised), QUERYBUF, QBUF (EINVAL for a buffer already queued or out of
-// range), DQBUF (EAGAIN when none is done, EINVAL when not streaming), STREAMON, STREAMOFF
+// below min_buffers is raised), QUERYBUF, EXPBUF, QBUF (EINVAL for a buffer already queued or out
+// of range), DQBUF (EAGAIN when none is done, EINVAL when not streaming), STREAMON, STREAMOFF
 // (every buffer back to the application); other requests fail with ENOTTY. After a
 // disconnect every call fails with ENODEV and the fd stays readable.
 //
@@ -45,6 +45,7 @@ class FakeV4l2 final : public V4l2Device {
     int min_buffers = 2;
     int seed = 0;                      // varies the pixel pattern between nodes
     bool monotonic_timestamps = true;  // V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC, else _UNKNOWN
+    bool dmabuf_export = true;         // VIDIOC_EXPBUF (a dup of the buffer's memfd), else ENOTTY
   };
   struct ScriptFrame {
     std::uint32_t sequence = 0;

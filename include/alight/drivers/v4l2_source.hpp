@@ -38,7 +38,8 @@ namespace alight::drivers {
 //            the tolerance), timeouts; printed at the end of a run (report)
 //   unplug:  a camera that goes away ends the stream (kEndOfStream): the graph drains and
 //            every stage's stop() runs, so recorders flush; stop() reports which camera went
-//   memory:  the drivers' mmap buffers, one staging image per device (pair: 5 per side);
+//   memory:  the drivers' mmap buffers (also exported as DMABUF fds where the driver can: see
+//            V4l2Capture::dmabuf_fd), one staging image per device (pair: 5 per side);
 //            process() allocates nothing, takes no lock and throws nothing
 //   example: {name: driver, stage: v4l2_source, rate_hz: 0,
 //             params: {calibration: rig/calib.yaml, device: /dev/video0, format: YUYV}}
@@ -100,6 +101,7 @@ class V4l2SourceStage final : public engine::Stage, public engine::Reporter {
   Status end_reason_;  // why the stream ended early (a camera gone), reported in stop()
   bool ended_ = false;
   V4l2Stats final_stats_[2];
+  bool dmabuf_[2] = {false, false};
 };
 
 void register_v4l2_stages(engine::StageRegistry& registry);
