@@ -100,4 +100,20 @@ echo "== run scenario_fuzzer for ${SECONDS_PER_FUZZER}s"
   exit 1
 }
 grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/scenario_fuzzer.log" || true
+
+echo "== build calibration_fuzzer"
+"$CXX" "${flags[@]}" -I/usr/include/opencv4 fuzz/fuzz_calibration.cpp \
+  drivers/replay/calibration_formats.cpp -lyaml-cpp $(pkg-config --libs opencv4) \
+  -o "$OUT_DIR/calibration_fuzzer"
+
+# Seed corpus: a Kalibr camchain, an EuRoC sensor.yaml and a ROS camera_info (fuzz/corpus/).
+echo "== run calibration_fuzzer for ${SECONDS_PER_FUZZER}s"
+"$OUT_DIR/calibration_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 \
+  -max_len=8192 -timeout=10 -artifact_prefix="$OUT_DIR/" -print_final_stats=1 \
+  fuzz/corpus/calibration 2>"$OUT_DIR/calibration_fuzzer.log" || {
+  echo "fuzz.sh: calibration_fuzzer found a problem; see $OUT_DIR/calibration_fuzzer.log and $OUT_DIR/crash-*" >&2
+  tail -40 "$OUT_DIR/calibration_fuzzer.log" >&2
+  exit 1
+}
+grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/calibration_fuzzer.log" || true
 echo "fuzz.sh: no crash"
