@@ -17,6 +17,10 @@ set_tests_properties(EvalLandingScript PROPERTIES LABELS test_tools TIMEOUT 60)
 add_test(NAME RunExitStatusScript
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_run_exit_status.sh $<TARGET_FILE:alight_test_cli>)
 set_tests_properties(RunExitStatusScript PROPERTIES LABELS test_tools TIMEOUT 60)
+# Every alight command and --flag that README.md, docs/ and models/ quote is in the CLI's help.
+add_test(NAME DocsCommandsScript
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_docs_commands.sh $<TARGET_FILE:alight>)
+set_tests_properties(DocsCommandsScript PROPERTIES LABELS test_tools TIMEOUT 120)
 # `alight cameras` lists what this machine has and says so when there is nothing.
 if(ALIGHT_WITH_V4L2 AND ALIGHT_WITH_LIBCAMERA)
   add_test(NAME CamerasCommand
