@@ -386,14 +386,14 @@ std::string LibcameraSourceStage::report_text() const {
      << m.errors << " with errors, " << m.nonmonotonic << " with stamps going back, " << m.timeouts
      << " timeouts";
   if (!m.end_reason.is_ok()) os << "; ended: " << m.end_reason.message();
-  os << "\n";
+  os << "\nlibcamera_source: poses are identity (no odometry reaches this stage: a still rig)\n";
   return os.str();
 }
 
 std::string LibcameraSourceStage::report_json() const {
   const Impl& m = *impl_;
   std::ostringstream os;
-  os << "{\"emitted\": " << m.emitted << ", \"dropped\": " << m.dropped
+  os << "{\"emitted\": " << m.emitted << ", \"poses\": \"identity\", \"dropped\": " << m.dropped
      << ", \"errors\": " << m.errors << ", \"nonmonotonic\": " << m.nonmonotonic
      << ", \"timeouts\": " << m.timeouts
      << ", \"disconnected\": " << (m.end_reason.is_ok() ? "false" : "true") << "}";

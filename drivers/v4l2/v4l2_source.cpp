@@ -261,13 +261,13 @@ std::string V4l2SourceStage::report_text() const {
   if (pair_) os << ", " << unmatched() << " unmatched";
   os << ", " << timeouts_ << " timeouts";
   if (!end_reason_.is_ok()) os << "; ended: " << end_reason_.message();
-  os << "\n";
+  os << "\nv4l2_source: poses are identity (no odometry reaches this stage: a still rig)\n";
   return os.str();
 }
 
 std::string V4l2SourceStage::report_json() const {
   std::ostringstream os;
-  os << "{\"emitted\": " << emitted_ << ", \"unmatched\": " << unmatched()
+  os << "{\"emitted\": " << emitted_ << ", \"poses\": \"identity\", \"unmatched\": " << unmatched()
      << ", \"timeouts\": " << timeouts_
      << ", \"disconnected\": " << (disconnected() ? "true" : "false") << ", \"devices\": [";
   const int n = pair_ ? 2 : 1;
