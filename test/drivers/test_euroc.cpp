@@ -193,6 +193,8 @@ TEST_F(Euroc, ABadSensorYamlNamesFileLineAndField) {
 // disparity comes from the rectified pair, the cloud has points and the map has cells.
 TEST_F(Euroc, ReplaysThroughTheLandingGraph) {
   const std::string src = ALIGHT_SOURCE_DIR;
+  if (!fs::exists(src + "/models/alight11_bisenetv2.onnx"))
+    GTEST_SKIP() << "models/alight11_bisenetv2.onnx is missing";
   engine::GraphSpec spec;
   ASSERT_TRUE(engine::load_graph_file(src + "/graphs/landing_replay.yaml", &spec).is_ok());
   for (const std::string& kv :
