@@ -240,5 +240,35 @@ TEST_F(Euroc, ReplaysThroughTheLandingGraph) {
   EXPECT_GT(known, 200) << map->report_text();
 }
 
+// The EuRoC replay is deterministic: one digest in every thread layout.
+TEST_F(Euroc, ReplayDigestIsTheSameInEveryThreadLayout) {
+  const std::string src = ALIGHT_SOURCE_DIR;
+  std::uint64_t digest[2] = {};
+  for (int single = 0; single < 2; ++single) {
+    engine::GraphSpec spec;
+    ASSERT_TRUE(engine::load_graph_file(src + "/graphs/landing_replay.yaml", &spec).is_ok());
+    // Geometry alone: the network's threads are not part of what is compared.
+    for (const std::string& kv :
+         {"driver.dataset=" + mav, std::string("segment.mode=none"),
+          "map_report.out_dir=" + dir.str() + "/out" + std::to_string(single)})
+      ASSERT_TRUE(engine::apply_param_override(spec, kv).is_ok()) << kv;
+    engine::StageRegistry registry;
+    stages::register_builtin_stages(registry);
+    register_driver_stages(registry);
+    std::unique_ptr<engine::Graph> graph;
+    ASSERT_TRUE(engine::Graph::build(std::move(spec), registry, &graph).is_ok());
+    engine::Runtime rt(*graph);
+    engine::RunOptions o;
+    o.deterministic = true;
+    o.single_thread = single == 1;
+    o.quiet = true;
+    ASSERT_TRUE(rt.run(o).is_ok());
+    EXPECT_EQ(rt.summary().frames, 9u);
+    digest[single] = rt.summary().digest;
+  }
+  EXPECT_NE(digest[0], 0u);
+  EXPECT_EQ(digest[0], digest[1]);
+}
+
 }  // namespace
 }  // namespace alight::drivers
