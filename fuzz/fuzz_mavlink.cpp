@@ -56,12 +56,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       try_decode<mav::Heartbeat>(f);
       try_decode<mav::SystemTime>(f);
       try_decode<mav::AttitudeQuaternion>(f);
+      try_decode<mav::MissionCurrent>(f);
       try_decode<mav::LocalPositionNed>(f);
       try_decode<mav::CommandLong>(f);
       try_decode<mav::CommandAck>(f);
       try_decode<mav::SetPositionTargetLocalNed>(f);
       try_decode<mav::Timesync>(f);
       try_decode<mav::LandingTarget>(f);
+      try_decode<mav::ExtendedSysState>(f);
       try_decode<mav::StatusText>(f);
       try_decode<mav::Odometry>(f);
     });

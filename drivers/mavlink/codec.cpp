@@ -18,11 +18,13 @@ namespace {
 //  (c) recomputed from common.xml's field lists with mavgen's rule (X.25 over "NAME ", then
 //      per base field in wire order "type " "name " and the array length byte; extra =
 //      low ^ high): test/drivers/test_mavlink.cpp, MavlinkCrcExtra, does this for every entry.
-// All three agree for all eleven. Lengths match (a) and (b)'s field offsets.
-constexpr std::array<MessageInfo, 11> kMessages{{
+// All three agree for all of them. Lengths match (a) and (b)'s field offsets. (MISSION_CURRENT
+// and EXTENDED_SYS_STATE, added with the autopilot link, were checked against (b) and (c).)
+constexpr std::array<MessageInfo, 13> kMessages{{
     {Heartbeat::kId, Heartbeat::kCrcExtra, 9, 9, "HEARTBEAT"},
     {SystemTime::kId, SystemTime::kCrcExtra, 12, 12, "SYSTEM_TIME"},
     {AttitudeQuaternion::kId, AttitudeQuaternion::kCrcExtra, 48, 32, "ATTITUDE_QUATERNION"},
+    {MissionCurrent::kId, MissionCurrent::kCrcExtra, 18, 2, "MISSION_CURRENT"},
     {LocalPositionNed::kId, LocalPositionNed::kCrcExtra, 28, 28, "LOCAL_POSITION_NED"},
     {CommandLong::kId, CommandLong::kCrcExtra, 33, 33, "COMMAND_LONG"},
     {CommandAck::kId, CommandAck::kCrcExtra, 10, 3, "COMMAND_ACK"},
@@ -30,6 +32,7 @@ constexpr std::array<MessageInfo, 11> kMessages{{
      "SET_POSITION_TARGET_LOCAL_NED"},
     {Timesync::kId, Timesync::kCrcExtra, 18, 16, "TIMESYNC"},
     {LandingTarget::kId, LandingTarget::kCrcExtra, 60, 30, "LANDING_TARGET"},
+    {ExtendedSysState::kId, ExtendedSysState::kCrcExtra, 2, 2, "EXTENDED_SYS_STATE"},
     {StatusText::kId, StatusText::kCrcExtra, 54, 51, "STATUSTEXT"},
     {Odometry::kId, Odometry::kCrcExtra, 233, 230, "ODOMETRY"},
 }};
@@ -127,6 +130,23 @@ void attitude_quaternion_fields(IO& io, M& m) {
   ALIGHT_MAV_IO(pitchspeed)
   ALIGHT_MAV_IO(yawspeed)
   ALIGHT_MAV_IO(repr_offset_q)
+}
+
+template <bool kWrite, class IO, class M>
+void mission_current_fields(IO& io, M& m) {
+  ALIGHT_MAV_IO(seq)
+  ALIGHT_MAV_IO(total)
+  ALIGHT_MAV_IO(mission_state)
+  ALIGHT_MAV_IO(mission_mode)
+  ALIGHT_MAV_IO(mission_id)
+  ALIGHT_MAV_IO(fence_id)
+  ALIGHT_MAV_IO(rally_points_id)
+}
+
+template <bool kWrite, class IO, class M>
+void extended_sys_state_fields(IO& io, M& m) {
+  ALIGHT_MAV_IO(vtol_state)
+  ALIGHT_MAV_IO(landed_state)
 }
 
 template <bool kWrite, class IO, class M>
@@ -319,12 +339,14 @@ std::size_t encode_raw(std::uint32_t msgid, std::uint8_t crc_extra, const std::u
 ALIGHT_MAV_CODEC(Heartbeat, heartbeat_fields)
 ALIGHT_MAV_CODEC(SystemTime, system_time_fields)
 ALIGHT_MAV_CODEC(AttitudeQuaternion, attitude_quaternion_fields)
+ALIGHT_MAV_CODEC(MissionCurrent, mission_current_fields)
 ALIGHT_MAV_CODEC(LocalPositionNed, local_position_ned_fields)
 ALIGHT_MAV_CODEC(CommandLong, command_long_fields)
 ALIGHT_MAV_CODEC(CommandAck, command_ack_fields)
 ALIGHT_MAV_CODEC(SetPositionTargetLocalNed, set_position_target_local_ned_fields)
 ALIGHT_MAV_CODEC(Timesync, timesync_fields)
 ALIGHT_MAV_CODEC(LandingTarget, landing_target_fields)
+ALIGHT_MAV_CODEC(ExtendedSysState, extended_sys_state_fields)
 ALIGHT_MAV_CODEC(StatusText, status_text_fields)
 ALIGHT_MAV_CODEC(Odometry, odometry_fields)
 
@@ -410,6 +432,16 @@ bool Parser::poll(Frame* out) {
       c_.bytes_rejected += k;
       consume(k);
       continue;
+    }
+    if (info == nullptr && total < buf_.size()) {
+      // Unchecked: believe the length only if another frame starts right after it.
+      if (n_ == total) return false;  // one more byte decides
+      if (buf_[total] != kStxV2 && buf_[total] != kStxV1) {
+        ++c_.unknown_resync;
+        c_.garbage_bytes += 1;
+        consume(1);
+        continue;
+      }
     }
     if (!v2) {
       ++c_.v1_frames;

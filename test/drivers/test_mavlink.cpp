@@ -96,6 +96,7 @@ struct Sample {
   mav::Heartbeat hb{0xDEADBEEF, 2, 12, 0x51, 4, 3};
   mav::SystemTime st{1'700'000'000'123'456ULL, 0x12345678};
   mav::AttitudeQuaternion aq{1111, 0.9f, 0.1f, -0.2f, 0.3f, 0.01f, -0.02f, 0.03f, {1, 2, 3, 4}};
+  mav::MissionCurrent mc{17, 23, 5, 1, 0xA1B2C3D4, 0x07060504, 0x0D0C0B0A};
   mav::LocalPositionNed lp{2222, 1.5f, -2.5f, -10.f, 0.1f, 0.2f, -0.3f};
   mav::CommandLong cl{{1, 2, 3, 4, 5, 6, 7}, 400, 1, 1, 2};
   mav::CommandAck ca{400, 4, 50, -123456, 255, 190};
@@ -104,6 +105,7 @@ struct Sample {
   mav::Timesync ts{-1234567890123LL, 9876543210LL, 7, 8};
   mav::LandingTarget lt{4444, 0.1f, -0.2f, 5.f, 0.3f,         0.4f, 2,
                         12,   1.f,  -2.f,  3.f, {1, 0, 0, 0}, 3,    1};
+  mav::ExtendedSysState es{3, 2};
   mav::StatusText tx{6, {}, 77, 2};
   mav::Odometry od;
   Sample() {
@@ -137,25 +139,29 @@ struct Sample {
       const Bytes b = enc(m, h);
       out.insert(out.end(), b.begin(), b.end());
     };
-    add(hb), add(st), add(aq), add(lp), add(cl), add(ca), add(sp), add(ts), add(lt), add(tx);
-    add(od);
+    add(hb), add(st), add(aq), add(mc), add(lp), add(cl), add(ca), add(sp), add(ts), add(lt);
+    add(es), add(tx), add(od);
     return out;
   }
 };
 
+constexpr std::size_t kSampleFrames = 13;
+
 void expect_sample(const std::vector<Got>& got, const Sample& s) {
-  ASSERT_EQ(got.size(), 11u);
+  ASSERT_EQ(got.size(), kSampleFrames);
   EXPECT_EQ(decode_got<mav::Heartbeat>(got[0]), s.hb);
   EXPECT_EQ(decode_got<mav::SystemTime>(got[1]), s.st);
   EXPECT_EQ(decode_got<mav::AttitudeQuaternion>(got[2]), s.aq);
-  EXPECT_EQ(decode_got<mav::LocalPositionNed>(got[3]), s.lp);
-  EXPECT_EQ(decode_got<mav::CommandLong>(got[4]), s.cl);
-  EXPECT_EQ(decode_got<mav::CommandAck>(got[5]), s.ca);
-  EXPECT_EQ(decode_got<mav::SetPositionTargetLocalNed>(got[6]), s.sp);
-  EXPECT_EQ(decode_got<mav::Timesync>(got[7]), s.ts);
-  EXPECT_EQ(decode_got<mav::LandingTarget>(got[8]), s.lt);
-  EXPECT_EQ(decode_got<mav::StatusText>(got[9]), s.tx);
-  EXPECT_EQ(decode_got<mav::Odometry>(got[10]), s.od);
+  EXPECT_EQ(decode_got<mav::MissionCurrent>(got[3]), s.mc);
+  EXPECT_EQ(decode_got<mav::LocalPositionNed>(got[4]), s.lp);
+  EXPECT_EQ(decode_got<mav::CommandLong>(got[5]), s.cl);
+  EXPECT_EQ(decode_got<mav::CommandAck>(got[6]), s.ca);
+  EXPECT_EQ(decode_got<mav::SetPositionTargetLocalNed>(got[7]), s.sp);
+  EXPECT_EQ(decode_got<mav::Timesync>(got[8]), s.ts);
+  EXPECT_EQ(decode_got<mav::LandingTarget>(got[9]), s.lt);
+  EXPECT_EQ(decode_got<mav::ExtendedSysState>(got[10]), s.es);
+  EXPECT_EQ(decode_got<mav::StatusText>(got[11]), s.tx);
+  EXPECT_EQ(decode_got<mav::Odometry>(got[12]), s.od);
 }
 
 // Reference frames made once with node-mavlink 2.3.0 (npm; mavlink-mappings' common.xml),
@@ -242,6 +248,7 @@ TEST(MavlinkCrcExtra, MatchesCommonXmlFieldLists) {
         {"float", "pitchspeed", 0},
         {"float", "yawspeed", 0}},
        16},
+      {42, "MISSION_CURRENT", {{"uint16_t", "seq", 0}}, 16},
       {32,
        "LOCAL_POSITION_NED",
        {{"uint32_t", "time_boot_ms", 0},
@@ -298,6 +305,10 @@ TEST(MavlinkCrcExtra, MatchesCommonXmlFieldLists) {
         {"float", "size_x", 0},
         {"float", "size_y", 0}},
        30},
+      {245,
+       "EXTENDED_SYS_STATE",
+       {{"uint8_t", "vtol_state", 0}, {"uint8_t", "landed_state", 0}},
+       0},
       {253, "STATUSTEXT", {{"uint8_t", "severity", 0}, {"char", "text", 50}}, 3},
       {331,
        "ODOMETRY",
@@ -404,7 +415,7 @@ TEST(MavlinkRoundTrip, EveryMessage) {
     EXPECT_EQ(mav::find_message(got[i].msgid)->len, got[i].payload.size())
         << "no trailing zeros in the sample, so nothing is cut";
   }
-  EXPECT_EQ(p.counters().frames_ok, 11u);
+  EXPECT_EQ(p.counters().frames_ok, kSampleFrames);
   EXPECT_EQ(p.buffered(), 0u);
   expect_accounted(p);
 }
@@ -518,22 +529,24 @@ TEST(MavlinkParser, FaultsInterleavedWithGoodFramesAreCountedAndSkipped) {
     SCOPED_TRACE(chunk);
     mav::Parser p;
     const auto got = parse_all(p, in, chunk);
-    ASSERT_EQ(got.size(), 5 * 11u + 2u);
+    constexpr std::size_t n = kSampleFrames;
+    ASSERT_EQ(got.size(), 5 * n + 2u);
     for (std::size_t k = 0; k < 5; ++k) {
-      const std::size_t at = k * 11 + (k == 4 ? 2 : 0);
+      const std::size_t at = k * n + (k == 4 ? 2 : 0);
       std::vector<Got> run(got.begin() + static_cast<long>(at),
-                           got.begin() + static_cast<long>(at + 11));
+                           got.begin() + static_cast<long>(at + n));
       expect_sample(run, s);
     }
-    EXPECT_EQ(got[44].msgid, 12345u);
-    EXPECT_FALSE(got[44].known);
-    EXPECT_EQ(got[44].payload, Bytes({1, 2, 3}));
-    EXPECT_TRUE(got[45].is_signed);
-    EXPECT_EQ(decode_got<mav::LocalPositionNed>(got[45]), s.lp);
+    EXPECT_EQ(got[4 * n].msgid, 12345u);
+    EXPECT_FALSE(got[4 * n].known);
+    EXPECT_EQ(got[4 * n].payload, Bytes({1, 2, 3}));
+    EXPECT_TRUE(got[4 * n + 1].is_signed);
+    EXPECT_EQ(decode_got<mav::LocalPositionNed>(got[4 * n + 1]), s.lp);
 
     const auto& c = p.counters();
-    EXPECT_EQ(c.frames_ok, 5 * 11u + 1u);
+    EXPECT_EQ(c.frames_ok, 5 * n + 1u);
     EXPECT_EQ(c.unknown_msgid, 1u);
+    EXPECT_EQ(c.unknown_resync, 0u);
     EXPECT_EQ(c.bad_crc, 1u);
     EXPECT_EQ(c.v1_frames, 2u);
     EXPECT_EQ(c.truncated, 1u);
@@ -579,4 +592,45 @@ TEST(MavlinkParser, RandomSoakNeverStallsAndAccountsForEveryByte) {
   const Sample s;
   expect_sample(parse_all(p, s.all()), s);
   expect_accounted(p);
+}
+
+// A stray start byte whose id is not ours cannot be CRC-checked; taken on its length it would
+// swallow the good frames behind it. It is believed only when another frame starts right
+// after it.
+TEST(MavlinkParser, StrayStartByteOfAnUnknownIdDoesNotSwallowGoodFrames) {
+  const Sample s;
+  const Bytes good = s.all();
+  // FD, len 200, flags 0/0, seq, sys, comp, msgid 0x00BEEF (not ours): a 212-byte "frame"
+  // over the good ones.
+  Bytes in = {0xFD, 200, 0, 0, 9, 9, 9, 0xEF, 0xBE, 0x00};
+  in.insert(in.end(), good.begin(), good.end());
+  // A real frame of an id not ours, then good frames: passed up, not resynced.
+  const std::uint8_t raw[] = {5, 6, 7, 8};
+  Bytes unk(64);
+  unk.resize(mav::encode_raw(54321, 0x11, raw, 4, {}, unk.data(), unk.size()));
+  in.insert(in.end(), unk.begin(), unk.end());
+  in.insert(in.end(), good.begin(), good.end());
+  // Last, an unknown frame at the very end: it waits for the byte after it.
+  in.insert(in.end(), unk.begin(), unk.end());
+  for (std::size_t chunk : {0u, 1u, 13u}) {
+    SCOPED_TRACE(chunk);
+    mav::Parser p;
+    const auto got = parse_all(p, in, chunk);
+    ASSERT_EQ(got.size(), 2 * kSampleFrames + 1);
+    expect_sample(std::vector<Got>(got.begin(), got.begin() + kSampleFrames), s);
+    EXPECT_EQ(got[kSampleFrames].msgid, 54321u);
+    expect_sample(std::vector<Got>(got.begin() + kSampleFrames + 1, got.end()), s);
+    const auto& c = p.counters();
+    EXPECT_EQ(c.unknown_resync, 1u);
+    EXPECT_EQ(c.unknown_msgid, 1u);
+    EXPECT_EQ(c.garbage_bytes, 10u);  // the stray header, byte by byte
+    EXPECT_EQ(p.buffered(), unk.size());
+    expect_accounted(p);
+    // The next byte, a start byte, lets it through.
+    const Bytes next = {0xFD};
+    const auto more = parse_all(p, next);
+    ASSERT_EQ(more.size(), 1u);
+    EXPECT_EQ(more[0].msgid, 54321u);
+    expect_accounted(p);
+  }
 }

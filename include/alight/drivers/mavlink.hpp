@@ -11,9 +11,14 @@
 // ==Parser== any chunking; it resynchronises on every fault and never stalls:
 //   garbage   bytes before a start byte (FD/FE), and a start byte whose incompat flags hold a
 //             bit we do not know (the spec says drop such frames; a random FD is rejected so)
-//   v1        FE frames, skipped whole and counted (CRC checked when the id is one of ours)
+//   v1        FE frames, skipped whole and counted (CRC checked when the id is one of ours;
+//             one of another id is believed as an unknown v2 frame is, below)
 //   unknown   a v2 frame whose id is not ours: its CRC cannot be checked without its
-//             CRC_EXTRA, so it is passed up raw on the length alone and counted
+//             CRC_EXTRA, so it is passed up raw (and counted) only when the byte after it is
+//             a start byte, or the frame fills the buffer. Otherwise its start byte was noise
+//             (a stray FD's random length would swallow up to 280 bytes of good frames):
+//             that byte is garbage, counted in unknown_resync, and parsing goes on at the
+//             next one. An unknown frame at the very end of the input waits for one more byte.
 //   bad_crc   a frame of ours whose CRC fails and that holds no later start byte: dropped
 //   truncated a failing frame that holds a later start byte: the frame was cut off (or
 //             corrupted; the bytes cannot tell), so parsing restarts at that start byte and a
@@ -54,9 +59,9 @@ struct Header {
   std::uint8_t incompat_flags = 0;  // encode() never signs: it always clears kIncompatSigned
 };
 
-// The messages. kLen counts every field, extensions included; kBaseLen the fields before
-// <extensions/> (the MAVLink 1 length). CRC_EXTRA: see the table in drivers/mavlink/codec.cpp
-// for where each was taken from and how it was checked.
+// The messages (13, in id order). kLen counts every field, extensions included; kBaseLen the fields
+// before <extensions/> (the MAVLink 1 length). CRC_EXTRA: see the table in
+// drivers/mavlink/codec.cpp for where each was taken from and how it was checked.
 struct Heartbeat {
   static constexpr std::uint32_t kId = 0;
   static constexpr std::uint8_t kCrcExtra = 50;
@@ -85,6 +90,17 @@ struct AttitudeQuaternion {
   float rollspeed = 0, pitchspeed = 0, yawspeed = 0;
   std::array<float, 4> repr_offset_q{};  // extension
   bool operator==(const AttitudeQuaternion&) const = default;
+};
+
+struct MissionCurrent {
+  static constexpr std::uint32_t kId = 42;
+  static constexpr std::uint8_t kCrcExtra = 28;
+  static constexpr std::size_t kLen = 18, kBaseLen = 2;
+  std::uint16_t seq = 0;
+  std::uint16_t total = 0;                           // extensions from here
+  std::uint8_t mission_state = 0, mission_mode = 0;  // MISSION_STATE (5 = complete)
+  std::uint32_t mission_id = 0, fence_id = 0, rally_points_id = 0;
+  bool operator==(const MissionCurrent&) const = default;
 };
 
 struct LocalPositionNed {
@@ -152,6 +168,14 @@ struct LandingTarget {
   bool operator==(const LandingTarget&) const = default;
 };
 
+struct ExtendedSysState {
+  static constexpr std::uint32_t kId = 245;
+  static constexpr std::uint8_t kCrcExtra = 130;
+  static constexpr std::size_t kLen = 2, kBaseLen = 2;
+  std::uint8_t vtol_state = 0, landed_state = 0;  // MAV_LANDED_STATE (1 = on the ground)
+  bool operator==(const ExtendedSysState&) const = default;
+};
+
 struct StatusText {
   static constexpr std::uint32_t kId = 253;
   static constexpr std::uint8_t kCrcExtra = 83;
@@ -195,6 +219,7 @@ std::size_t encode(const Heartbeat& m, const Header& h, std::uint8_t* out, std::
 std::size_t encode(const SystemTime& m, const Header& h, std::uint8_t* out, std::size_t cap);
 std::size_t encode(const AttitudeQuaternion& m, const Header& h, std::uint8_t* out,
                    std::size_t cap);
+std::size_t encode(const MissionCurrent& m, const Header& h, std::uint8_t* out, std::size_t cap);
 std::size_t encode(const LocalPositionNed& m, const Header& h, std::uint8_t* out, std::size_t cap);
 std::size_t encode(const CommandLong& m, const Header& h, std::uint8_t* out, std::size_t cap);
 std::size_t encode(const CommandAck& m, const Header& h, std::uint8_t* out, std::size_t cap);
@@ -202,6 +227,7 @@ std::size_t encode(const SetPositionTargetLocalNed& m, const Header& h, std::uin
                    std::size_t cap);
 std::size_t encode(const Timesync& m, const Header& h, std::uint8_t* out, std::size_t cap);
 std::size_t encode(const LandingTarget& m, const Header& h, std::uint8_t* out, std::size_t cap);
+std::size_t encode(const ExtendedSysState& m, const Header& h, std::uint8_t* out, std::size_t cap);
 std::size_t encode(const StatusText& m, const Header& h, std::uint8_t* out, std::size_t cap);
 std::size_t encode(const Odometry& m, const Header& h, std::uint8_t* out, std::size_t cap);
 
@@ -223,20 +249,23 @@ struct Frame {
 bool decode(const Frame& f, Heartbeat* out);
 bool decode(const Frame& f, SystemTime* out);
 bool decode(const Frame& f, AttitudeQuaternion* out);
+bool decode(const Frame& f, MissionCurrent* out);
 bool decode(const Frame& f, LocalPositionNed* out);
 bool decode(const Frame& f, CommandLong* out);
 bool decode(const Frame& f, CommandAck* out);
 bool decode(const Frame& f, SetPositionTargetLocalNed* out);
 bool decode(const Frame& f, Timesync* out);
 bool decode(const Frame& f, LandingTarget* out);
+bool decode(const Frame& f, ExtendedSysState* out);
 bool decode(const Frame& f, StatusText* out);
 bool decode(const Frame& f, Odometry* out);
 
 class Parser {
  public:
   struct Counters {
-    std::uint64_t frames_ok = 0;      // ours, CRC good
-    std::uint64_t unknown_msgid = 0;  // v2, not ours, passed up raw
+    std::uint64_t frames_ok = 0;       // ours, CRC good
+    std::uint64_t unknown_msgid = 0;   // v2, not ours, passed up raw
+    std::uint64_t unknown_resync = 0;  // v2, not ours, not followed by a start byte: noise
     std::uint64_t bad_crc = 0;
     std::uint64_t truncated = 0;
     std::uint64_t v1_frames = 0;
