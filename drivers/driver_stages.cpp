@@ -1,4 +1,5 @@
 #include "alight/drivers/driver_stages.hpp"
+#include "alight/drivers/mavlink_stages.hpp"
 #include "alight/drivers/sim_flight.hpp"
 
 #include <algorithm>
@@ -468,6 +469,7 @@ void register_driver_stages(engine::StageRegistry& r) {
                         "flies a simulated quadrotor on the mission's commands (Frames, status)");
   r.add<ReplaySourceStage>("replay_source", "replays a recorded dataset (Frames)");
   r.add<RecorderStage>("recorder", "writes Frames as a dataset");
+  register_mavlink_stages(r);
 #if ALIGHT_WITH_V4L2
   register_v4l2_stages(r);
 #endif

@@ -252,6 +252,11 @@ Status MissionStage::process(engine::Context& ctx) {
     yaw_ = std::atan2(R(1, 0), R(0, 0));
   }
   if (site.has()) latest_site_ = site.get().site;
+  if (status_.link_lost) return hold_for_link();
+  if (link_lost_) {
+    link_lost_ = false;
+    state_since_ns_ = now_ns_;  // a hold's select_wait_s counts from the link's return
+  }
   const kernels::GridMap* map = update.get().map;
   const auto site_safe = [&](const kernels::LandingSite& s) {
     return map && kernels::site_still_safe(*map, s);
@@ -480,10 +485,34 @@ Status MissionStage::process(engine::Context& ctx) {
     if (state_ == before && entered_) break;
   }
 
+  return publish_command();
+}
+
+Status MissionStage::hold_for_link() {
+  if (!link_lost_) {
+    link_lost_ = true;
+    const bool flying = state_ != MissionState::kLanded && state_ != MissionState::kCrashed &&
+                        state_ != MissionState::kGiveUp && state_ != MissionState::kHold &&
+                        !(state_ == MissionState::kTakeoff && status_.on_ground);
+    if (flying) {
+      go(MissionState::kHold, "the link to the autopilot is lost during %s: holding",
+         to_string(state_));
+      // Hold here now; the hold's entry (go() left it pending) runs when the link is back.
+      has_pending_ = false;
+      new_command(VehicleCommand::Mode::kHold, position_);
+    }
+  }
+  return publish_command();
+}
+
+Status MissionStage::publish_command() {
   auto m = command.acquire();
   if (!m) return Status(StatusCode::kResourceExhausted, "mission: pool exhausted");
   *m = cmd_;
   m->finished = finished_;
+  m->has_site = state_ == MissionState::kApproach || state_ == MissionState::kDescend ||
+                state_ == MissionState::kRecheck || state_ == MissionState::kTouchdown;
+  m->site_W = target_.position_W;
   command.publish(std::move(m));
   return Status::ok();
 }

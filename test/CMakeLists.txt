@@ -30,3 +30,18 @@ endif()
 if(ALIGHT_WITH_PCL_REFERENCE AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/pcl_reference/CMakeLists.txt)
   add_subdirectory(pcl_reference)
 endif()
+# The MAVLink link against a test autopilot written with npm's node-mavlink (test/peer/): the
+# fixture installs node-mavlink (package-lock.json) into the build folder; without node, npm
+# or the registry it says so and the peer tests skip.
+add_executable(test_mavlink_peer ${CMAKE_CURRENT_SOURCE_DIR}/peer/test_mavlink_peer.cpp)
+target_link_libraries(test_mavlink_peer PRIVATE alight_drivers alight_stages alight_alloc_counter
+  GTest::gtest GTest::gtest_main Threads::Threads)
+target_compile_definitions(test_mavlink_peer PRIVATE ALIGHT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  ALIGHT_PEER_MODULES="${CMAKE_CURRENT_BINARY_DIR}/peer/node_modules")
+add_test(NAME MavlinkPeerSetup
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/peer/setup.sh ${CMAKE_CURRENT_BINARY_DIR}/peer)
+set_tests_properties(MavlinkPeerSetup PROPERTIES FIXTURES_SETUP mavlink_peer
+  LABELS test_mavlink_peer TIMEOUT 700)
+include(GoogleTest)
+gtest_discover_tests(test_mavlink_peer PROPERTIES LABELS test_mavlink_peer
+  FIXTURES_REQUIRED mavlink_peer DISCOVERY_TIMEOUT 60)

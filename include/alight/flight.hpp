@@ -24,6 +24,9 @@ struct VehicleStatus {
   bool crashed = false;                                      // touched something in flight
   Eigen::Vector3d survey_start_W = Eigen::Vector3d::Zero();  // the survey path's first point
   double survey_duration_s = 0.0;
+  // An autopilot link: no HEARTBEAT within its timeout, or no fresh odometry. The state above
+  // is not to be trusted and nothing commanded reaches the vehicle: the mission holds.
+  bool link_lost = false;
 };
 
 struct VehicleCommand {
@@ -41,6 +44,11 @@ struct VehicleCommand {
   TimeNs survey_t0_ns = 0;  // kSurvey: when the survey path's time 0 is
   kernels::SnapSegment segment;
   bool finished = false;  // the mission is over (landed or gave up): the flight may end
+  // The site the mission is landing on (approach, descent, re-checks, touchdown); an
+  // autopilot link sends it as LANDING_TARGET. False before a site is chosen and after an
+  // abort.
+  bool has_site = false;
+  Eigen::Vector3d site_W = Eigen::Vector3d::Zero();
 };
 
 inline const char* to_string(VehicleCommand::Mode m) {
@@ -66,6 +74,7 @@ inline void hash_value(engine::Hasher& h, const VehicleStatus& s) {
   h.pod(s.crashed);
   h.bytes(s.survey_start_W.data(), sizeof(double) * 3);
   h.pod(s.survey_duration_s);
+  h.pod(s.link_lost);
 }
 inline void hash_value(engine::Hasher& h, const VehicleCommand& c) {
   h.pod(c.mode);
@@ -77,6 +86,8 @@ inline void hash_value(engine::Hasher& h, const VehicleCommand& c) {
   h.pod(c.segment.duration_s);
   h.bytes(c.segment.coeffs.data(), sizeof(double) * c.segment.coeffs.size());
   h.pod(c.finished);
+  h.pod(c.has_site);
+  h.bytes(c.site_W.data(), sizeof(double) * 3);
 }
 
 }  // namespace alight

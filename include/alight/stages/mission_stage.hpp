@@ -6,7 +6,8 @@
 //   inputs   status (VehicleStatus, the vehicle's frame), update (GridUpdate: reads the map in
 //            place, so it runs on the grid's thread), site (Site, optional: assess's best)
 //   outputs  command (VehicleCommand, one per frame it handles; close the loop with a
-//            delayed edge to the vehicle)
+//            delayed edge to the vehicle; has_site and site_W name the site it is landing on
+//            from the approach to the touchdown)
 //   survey   the scenario's path, until it ends, or until survey_max_s, or from survey_min_s
 //            on as soon as assess's best site is safe on the map with site_clearance_m to the
 //            nearest unsafe or unknown cell (its J_un): a site good enough to go for
@@ -14,7 +15,10 @@
 //            from approach, descend, recheck and touchdown: abort (climb back to the cruise
 //            height over the point, then select again); select with no safe site: hold
 //            (select_wait_s) then give_up (climb to cruise height and hold: the flight ends);
-//            after max_aborts aborts: give_up; a crash reported by the vehicle: crashed
+//            after max_aborts aborts: give_up; a crash reported by the vehicle: crashed;
+//            a lost autopilot link (VehicleStatus::link_lost): hold where it is, and plan
+//            nothing while it lasts (on the ground before take-off it just waits); when the
+//            link is back the hold's rules apply, its select_wait_s counted from then
 //   checks   every frame from the approach down to the last checkpoint, each cell of the
 //            chosen patch is safe (p ≥ 0.95 and flat), unsafe (terrain hazard, or p < 0.5:
 //            evidence of danger, whatever else says) or uncertain (neither). One unsafe cell
@@ -138,6 +142,9 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   void new_command(VehicleCommand::Mode mode, const Eigen::Vector3d& hold_W);
   double height_above_site() const { return position_.z() - target_.position_W.z(); }
   bool leg_done() const;
+  // status.link_lost: hold where it is (a transition to hold when flying), plan nothing.
+  Status hold_for_link();
+  Status publish_command();
 
   Config config_;
   MissionState state_ = MissionState::kTakeoff;
@@ -173,6 +180,7 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   double low_check_m_ = 0.7;
   int aborts_ = 0;
   bool finished_ = false;
+  bool link_lost_ = false;
   std::array<Transition, 64> log_{};
   int log_n_ = 0, log_dropped_ = 0;
 };
