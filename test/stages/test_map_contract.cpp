@@ -45,7 +45,8 @@ TEST(MapContract, ReadersOfTheLiveMapMustShareTheGridsThread) {
   // The graphs name their scenario and model relative to the repository.
   const std::filesystem::path was = std::filesystem::current_path();
   std::filesystem::current_path(ALIGHT_SOURCE_DIR);
-  for (const std::string file : {"graphs/landing.yaml", "graphs/mission.yaml"}) {
+  for (const std::string file :
+       {"graphs/landing.yaml", "graphs/mission.yaml", "graphs/px4_landing.yaml"}) {
     const std::string path = std::string(ALIGHT_SOURCE_DIR) + "/" + file;
     const std::string yaml = read_text(path);
     ASSERT_FALSE(yaml.empty()) << path;
