@@ -178,7 +178,7 @@ class FakeAutopilot final : public mav::LinkClient {
 
   std::atomic<bool> alive{true}, odometry{true};
   std::atomic<std::uint8_t> mission_state{3};
-  std::uint16_t refuse = 0, ignore = 0;  // set before the run
+  std::uint16_t refuse = 0, ignore = 0;  // under mu
   std::mutex mu;
   std::vector<mav::LandingTarget> targets;
   std::vector<mav::SetPositionTargetLocalNed> setpoints;
@@ -430,7 +430,10 @@ LandingRun fly_landing(const std::string& mode, int frames, std::uint16_t refuse
                        bool lose_link = false, const std::string& autopilot = "px4") {
   const int port = free_udp_port();
   FakeAutopilot ap(port);
-  ap.refuse = refuse;
+  {
+    std::lock_guard<std::mutex> lock(ap.mu);  // its link thread reads it
+    ap.refuse = refuse;
+  }
   engine::StageRegistry r = test_registry();
   const std::string url = "udpin://127.0.0.1:" + std::to_string(port);
   auto g = build(
