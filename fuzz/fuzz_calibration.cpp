@@ -1,7 +1,7 @@
 // libFuzzer target for the calibration readers (calibration_formats.hpp): the first byte picks
 // the format ('k' Kalibr camchain, 'e' EuRoC sensor.yaml, 'r' ROS camera_info; the right
 // camera of a pair is a fixed valid file) and the rest is the file. Any text must give either
-// a calibration or an error that names the file, and never a crash, an uncaught exception, a
+// a calibration or an error that names a file, and never a crash, an uncaught exception, a
 // sanitizer report or a hang; a calibration that reads is also rectified. Built and run by
 // tools/fuzz.sh, seeded with fuzz/corpus/calibration/.
 #include <unistd.h>
@@ -55,7 +55,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   alight::drivers::StereoCalibration calib;
   const alight::Status s = alight::drivers::read_stereo_calibration(left, right, &calib);
   if (!s.is_ok()) {
-    if (std::strstr(s.message(), "left.yaml") == nullptr) __builtin_trap();
+    // The error names the file it is about: the fuzzed one, or the fixed right one when the
+    // fuzzed text reads as another format than that file's (a left file with T_BS is EuRoC's).
+    if (std::strstr(s.message(), "left.yaml") == nullptr &&
+        std::strstr(s.message(), "right.yaml") == nullptr)
+      __builtin_trap();
     return 0;
   }
   // Rectification maps cost 12 bytes per pixel: leave the largest images out.

@@ -107,10 +107,14 @@ echo "== build calibration_fuzzer"
   -o "$OUT_DIR/calibration_fuzzer"
 
 # Seed corpus: a Kalibr camchain, an EuRoC sensor.yaml and a ROS camera_info (fuzz/corpus/).
+# libFuzzer adds what it finds to its corpus folder: a copy, not the repository's seeds.
+corpus="$OUT_DIR/calibration_corpus"
+mkdir -p "$corpus"
+cp fuzz/corpus/calibration/* "$corpus/"
 echo "== run calibration_fuzzer for ${SECONDS_PER_FUZZER}s"
 "$OUT_DIR/calibration_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 \
   -max_len=8192 -timeout=10 -artifact_prefix="$OUT_DIR/" -print_final_stats=1 \
-  fuzz/corpus/calibration 2>"$OUT_DIR/calibration_fuzzer.log" || {
+  "$corpus" 2>"$OUT_DIR/calibration_fuzzer.log" || {
   echo "fuzz.sh: calibration_fuzzer found a problem; see $OUT_DIR/calibration_fuzzer.log and $OUT_DIR/crash-*" >&2
   tail -40 "$OUT_DIR/calibration_fuzzer.log" >&2
   exit 1
