@@ -22,5 +22,9 @@ std::shared_ptr<TruthMap> simulator_truth(const Simulator& sim, int plane_radius
 // pool's buffers sized for the rig.
 void start_simulator_source(engine::StartContext& sc, const Simulator& sim, int plane_radius_cells,
                             engine::Output<Frame>& frame);
+// What a camera source does at start: the rig on the board, and the frame pool's grey
+// buffers (and an RGB one when the left image doubles as the RGB view) sized for the rig.
+void start_camera_source(engine::StartContext& sc, const RigCalibration& rig, bool rgb_from_left,
+                         engine::Output<Frame>& frame);
 
 }  // namespace alight::drivers

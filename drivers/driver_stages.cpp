@@ -104,6 +104,16 @@ void start_simulator_source(engine::StartContext& sc, const Simulator& sim, int 
   frame.set_slot_init([rig](Frame& f) { init_frame(f, rig); });
 }
 
+void start_camera_source(engine::StartContext& sc, const RigCalibration& rig, bool rgb_from_left,
+                         engine::Output<Frame>& frame) {
+  sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig));
+  frame.set_slot_init([rig, rgb_from_left](Frame& f) {
+    f.left.create(rig.left.height, rig.left.width, CV_8UC1);
+    f.right.create(rig.right.height, rig.right.width, CV_8UC1);
+    if (rgb_from_left) f.rgb.create(rig.rgb.height, rig.rgb.width, CV_8UC3);
+  });
+}
+
 void init_frame(Frame& f, const RigCalibration& rig) {
   f.left.create(rig.left.height, rig.left.width, CV_8UC1);
   f.right.create(rig.right.height, rig.right.width, CV_8UC1);

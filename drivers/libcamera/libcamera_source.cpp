@@ -20,6 +20,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "../driver_internal.hpp"
 #include "alight/drivers/dataset.hpp"
 #include "alight/stages/messages.hpp"
 
@@ -203,14 +204,7 @@ Status LibcameraSourceStage::configure(const Config& c) {
 }
 
 Status LibcameraSourceStage::start(engine::StartContext& sc) {
-  sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig_));
-  const RigCalibration rig = rig_;
-  const bool rgb = config_.rgb_from_left;
-  frame.set_slot_init([rig, rgb](Frame& f) {
-    f.left.create(rig.left.height, rig.left.width, CV_8UC1);
-    f.right.create(rig.right.height, rig.right.width, CV_8UC1);
-    if (rgb) f.rgb.create(rig.rgb.height, rig.rgb.width, CV_8UC3);
-  });
+  start_camera_source(sc, rig_, config_.rgb_from_left, frame);
   Impl& m = *impl_;
   const int n = static_cast<int>(config_.buffers);
   m.done = std::make_unique<CompletionQueue>(static_cast<std::size_t>(2 * n + 2));

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "../driver_internal.hpp"
 #include "alight/drivers/dataset.hpp"
 #include "alight/stages/messages.hpp"
 
@@ -75,14 +76,7 @@ Status V4l2SourceStage::configure(const Config& c) {
 }
 
 Status V4l2SourceStage::start(engine::StartContext& sc) {
-  sc.board().put<RigCalibration>(kBoardRig, std::make_shared<const RigCalibration>(rig_));
-  const RigCalibration rig = rig_;
-  const bool rgb = config_.rgb_from_left;
-  frame.set_slot_init([rig, rgb](Frame& f) {
-    f.left.create(rig.left.height, rig.left.width, CV_8UC1);
-    f.right.create(rig.right.height, rig.right.width, CV_8UC1);
-    if (rgb) f.rgb.create(rig.rgb.height, rig.rgb.width, CV_8UC3);
-  });
+  start_camera_source(sc, rig_, config_.rgb_from_left, frame);
   V4l2CaptureConfig cc;
   cc.fourcc = v4l2_fourcc_from_name(config_.format);
   cc.width = pair_ ? rig_.left.width : 2 * rig_.left.width;
