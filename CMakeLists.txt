@@ -60,12 +60,16 @@ endif()
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(AlightHelpers)
 
-# Public headers live in include/alight, mirroring the source folders.
+# Public headers live in include/alight: one folder per layer (engine/, stages/, drivers/, and
+# kernels/ and vision/ for stages/kernels and stages/vision; drivers/ flat, one header per
+# driver), and at its top the types that every layer shares (frame, flight, messages, status,
+# types), so that drivers and stages meet on them without including each other.
 add_library(alight_headers INTERFACE)
 target_include_directories(alight_headers INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(alight_headers INTERFACE Eigen3::Eigen)
 
-# Dependencies point one way: tools -> drivers, stages -> engine; stages/kernels -> Eigen only.
+# Dependencies point one way: tools -> drivers, stages -> engine; stages/kernels -> Eigen only;
+# drivers and stages share only include/alight/*.hpp (no driver includes a stage's header).
 add_subdirectory(engine)
 if(ALIGHT_CORE_ONLY)
   add_subdirectory(stages/kernels)

@@ -7,7 +7,7 @@
 #include "alight/drivers/simulator.hpp"
 #include "alight/engine/stage.hpp"
 #include "alight/frame.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 
 namespace alight::drivers {
 

@@ -9,7 +9,7 @@
 #include <thread>
 
 #include "alight/engine/spin_pause.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 #include "driver_internal.hpp"
 #if ALIGHT_WITH_V4L2
 #include "alight/drivers/v4l2_source.hpp"

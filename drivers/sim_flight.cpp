@@ -5,7 +5,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 #include "driver_internal.hpp"
 
 namespace alight::drivers {

@@ -22,7 +22,7 @@
 
 #include "../driver_internal.hpp"
 #include "alight/drivers/dataset.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 
 namespace alight::drivers {
 

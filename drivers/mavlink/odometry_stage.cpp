@@ -10,7 +10,7 @@
 #include "alight/drivers/mavlink_frames.hpp"
 #include "alight/drivers/mavlink_stages.hpp"
 #include "alight/engine/clock.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 #include "stage_common.hpp"
 
 namespace alight::drivers {

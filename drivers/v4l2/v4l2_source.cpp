@@ -11,7 +11,7 @@
 
 #include "../driver_internal.hpp"
 #include "alight/drivers/dataset.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 
 namespace alight::drivers {
 

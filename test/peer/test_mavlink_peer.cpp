@@ -29,7 +29,7 @@
 #include "alight/engine/graph.hpp"
 #include "alight/engine/runtime.hpp"
 #include "alight/stages/builtin.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 
 namespace alight::drivers {
 namespace {

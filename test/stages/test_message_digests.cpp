@@ -1,7 +1,7 @@
 // The replay digest covers what a message carries: a change in any one value changes it.
 #include <gtest/gtest.h>
 
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 
 namespace alight {
 namespace {

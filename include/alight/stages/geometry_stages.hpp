@@ -10,7 +10,7 @@
 #include "alight/kernels/ransac_plane.hpp"
 #include "alight/kernels/statistical_outlier_removal.hpp"
 #include "alight/kernels/voxel_grid.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 
 namespace alight::stages {
 

@@ -10,7 +10,7 @@
 #include "alight/kernels/grid_eval.hpp"
 #include "alight/kernels/grid_map.hpp"
 #include "alight/kernels/min_snap.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 
 namespace alight::stages {
 

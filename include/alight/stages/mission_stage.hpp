@@ -59,7 +59,7 @@
 #include "alight/engine/reporter.hpp"
 #include "alight/engine/stage.hpp"
 #include "alight/flight.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 
 namespace alight::stages {
 

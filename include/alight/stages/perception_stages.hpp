@@ -3,7 +3,7 @@
 
 #include "alight/engine/stage.hpp"
 #include "alight/kernels/stereo_cloud.hpp"
-#include "alight/stages/messages.hpp"
+#include "alight/messages.hpp"
 #include "alight/vision/segmentation_model.hpp"
 #include "alight/vision/stereo_disparity.hpp"
 
