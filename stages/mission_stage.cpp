@@ -1,6 +1,7 @@
 // The landing mission's state machine (see mission_stage.hpp).
 #include "alight/stages/mission_stage.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -99,8 +100,16 @@ void MissionStage::declare(ParamTable<Config>& t) {
         "the ring counts unsafe cells whose top is this far above the site", 0, 10);
   t.add("guard_new_cells", &Config::guard_new_cells, "cells",
         "new unsafe cells in the ring (since the descent began) that abort it", 1, 10000);
+  t.add("guard_rise_m", &Config::guard_rise_m, "m",
+        "a watched cell, flat when the guard armed, whose height rose this much counts as new",
+        0.05, 10);
   t.add("abort_height_m", &Config::abort_height_m, "m",
         "an abort climbs (at max_speed_mps) to this height above the site", 0.5, 50);
+  t.add("taboo_m", &Config::taboo_m, "m",
+        "no site is chosen this close to one aborted less than taboo_s ago", 0, 20);
+  t.add("taboo_s", &Config::taboo_s, "s", "how long an aborted site keeps others away", 0, 600);
+  t.add("abort_accel_mps2", &Config::abort_accel_mps2, "m/s^2",
+        "acceleration limit of the abort's climb", 0.1, 20);
   t.add("survey_min_s", &Config::survey_min_s, "s", "the survey flies at least this long", 0, 3600);
   t.add("survey_max_s", &Config::survey_max_s, "s", "the survey flies at most this long", 1, 7200);
   t.add("site_clearance_m", &Config::site_clearance_m, "m",
@@ -127,6 +136,7 @@ Status MissionStage::start(engine::StartContext& sc) {
                         "the stereo's nearest range puts the low checkpoint at %.2f m, not below "
                         "check_high_m = %.2f m: raise check_high_m",
                         low_check_m_, config_.check_high_m);
+  guard_ref_m_.assign(static_cast<std::size_t>(kGuardWindowSide) * kGuardWindowSide, NAN);
   return Status::ok();
 }
 
@@ -175,6 +185,59 @@ int MissionStage::guard_unsafe(const kernels::GridMap* map,
   return n;
 }
 
+bool MissionStage::near_taboo(const Eigen::Vector3d& p) const {
+  for (const Taboo& t : taboo_)
+    if (t.t_ns >= 0 && now_ns_ - t.t_ns < static_cast<TimeNs>(config_.taboo_s * 1e9) &&
+        (p - t.site_W).head<2>().norm() < config_.taboo_m)
+      return true;
+  return false;
+}
+
+MissionStage::GuardWindow MissionStage::guard_window(const kernels::GridMap& map,
+                                                     const kernels::LandingSite& site) const {
+  const auto r =
+      static_cast<std::int32_t>(std::lround(config_.guard_m / map.config().cell_size_m));
+  GuardWindow w;
+  const std::int32_t cx = site.patch.min_x + (site.patch.max_x - site.patch.min_x) / 2;
+  const std::int32_t cy = site.patch.min_y + (site.patch.max_y - site.patch.min_y) / 2;
+  w.side_x = std::min(site.patch.max_x - site.patch.min_x + 1 + 2 * r, kGuardWindowSide);
+  w.side_y = std::min(site.patch.max_y - site.patch.min_y + 1 + 2 * r, kGuardWindowSide);
+  w.min_x = cx - w.side_x / 2;
+  w.min_y = cy - w.side_y / 2;
+  return w;
+}
+
+void MissionStage::arm_guard_heights(const kernels::GridMap* map,
+                                     const kernels::LandingSite& site) {
+  std::fill(guard_ref_m_.begin(), guard_ref_m_.end(), NAN);
+  guard_ref_window_ = {};
+  if (!map || !site.found || site.patch.empty()) return;
+  guard_ref_window_ = guard_window(*map, site);
+  const GuardWindow& w = guard_ref_window_;
+  for (std::int32_t j = 0; j < w.side_y; ++j)
+    for (std::int32_t i = 0; i < w.side_x; ++i) {
+      kernels::GridMap::Elevation e;
+      const std::int32_t x = w.min_x + i, y = w.min_y + j;
+      if (map->terrain(x, y) == kernels::Terrain::kFlat && map->elevation(x, y, &e))
+        guard_ref_m_[static_cast<std::size_t>(j) * kGuardWindowSide + i] = e.mean_m;
+    }
+}
+
+int MissionStage::guard_risen(const kernels::GridMap* map,
+                              const kernels::LandingSite& site) const {
+  if (!map || !site.found || site.patch.empty()) return 0;
+  const GuardWindow& w = guard_ref_window_;
+  int n = 0;
+  for (std::int32_t j = 0; j < w.side_y; ++j)
+    for (std::int32_t i = 0; i < w.side_x; ++i) {
+      const float ref = guard_ref_m_[static_cast<std::size_t>(j) * kGuardWindowSide + i];
+      kernels::GridMap::Elevation e;
+      if (std::isnan(ref) || !map->elevation(w.min_x + i, w.min_y + j, &e)) continue;
+      n += e.mean_m - ref >= config_.guard_rise_m;
+    }
+  return n;
+}
+
 void MissionStage::go(MissionState to, const char* fmt, ...) {
   if (log_n_ < static_cast<int>(log_.size())) {
     Transition& tr = log_[log_n_++];
@@ -201,7 +264,7 @@ bool MissionStage::plan_leg(const Eigen::Vector3d& end, double end_vz, double ma
   const double v = velocity_.norm();
   if (v <= kBrakeAboveMps) {
     has_pending_ = false;
-    return solve_leg(end, end_vz, max_speed);
+    return solve_leg(end, end_vz, max_speed, config_.max_accel_mps2);
   }
   pending_ = {end, end_vz, max_speed};
   has_pending_ = true;
@@ -221,15 +284,16 @@ void MissionStage::new_command(VehicleCommand::Mode mode, const Eigen::Vector3d&
   cmd_.plan_id = ++plan_id_;
 }
 
-bool MissionStage::solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed) {
+bool MissionStage::solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed,
+                             double max_accel) {
   kernels::TrajectoryState start, goal;
   start.position = position_;
   start.velocity = velocity_;
   goal.position = end;
   goal.velocity = Eigen::Vector3d(0, 0, end_vz);
   bool met = false;
-  const Status s = kernels::plan_snap_segment(start, goal, {max_speed, config_.max_accel_mps2, 0.5},
-                                              &cmd_.segment, &met);
+  const Status s =
+      kernels::plan_snap_segment(start, goal, {max_speed, max_accel, 0.5}, &cmd_.segment, &met);
   if (!s.is_ok()) return false;
   new_command(VehicleCommand::Mode::kTrajectory, end);
   return true;
@@ -261,6 +325,11 @@ Status MissionStage::process(engine::Context& ctx) {
   const auto site_safe = [&](const kernels::LandingSite& s) {
     return map && kernels::site_still_safe(*map, s);
   };
+  // A site within taboo_m of one aborted less than taboo_s ago is not chosen (whatever made
+  // the abort, a person walking in, may not be on the map yet).
+  const auto site_usable = [&](const kernels::LandingSite& s) {
+    return site_safe(s) && !near_taboo(s.position_W);
+  };
   if (status_.crashed && state_ != MissionState::kCrashed) {
     go(MissionState::kCrashed, "the vehicle reports a collision");
     finished_ = true;
@@ -271,7 +340,7 @@ Status MissionStage::process(engine::Context& ctx) {
   // A braking leg flown: the leg it prepared starts now, from the vehicle's state at rest.
   if (has_pending_ && (velocity_.norm() < 0.2 || now_ns_ - cmd_.t0_ns > 4 * kNsPerSec)) {
     has_pending_ = false;
-    if (!solve_leg(pending_.end, pending_.end_vz, pending_.max_speed))
+    if (!solve_leg(pending_.end, pending_.end_vz, pending_.max_speed, config_.max_accel_mps2))
       go(MissionState::kGiveUp, "no plan after braking");
   }
   for (int hop = 0; hop < 6; ++hop) {
@@ -304,11 +373,18 @@ Status MissionStage::process(engine::Context& ctx) {
       if (!guard_armed_) {
         guard_armed_ = true;
         guard_baseline_ = guard;
+        arm_guard_heights(map, target_);
       } else if (guard >= guard_baseline_ + config_.guard_new_cells) {
         go(MissionState::kAbort,
            "%d new unsafe cells within %.1f m of the site (something coming in) during %s, "
            "%.2f m above it",
            guard - guard_baseline_, config_.guard_m, to_string(before), height_above_site());
+        continue;
+      } else if (const int risen = guard_risen(map, target_); risen >= config_.guard_new_cells) {
+        go(MissionState::kAbort,
+           "%d flat cells within %.1f m of the site rose %.2f m or more (something coming in) "
+           "during %s, %.2f m above it",
+           risen, config_.guard_m, config_.guard_rise_m, to_string(before), height_above_site());
         continue;
       }
     }
@@ -341,16 +417,19 @@ Status MissionStage::process(engine::Context& ctx) {
           } else if (t >= config_.survey_max_s) {
             go(MissionState::kSelect, "survey time up (%.0f s)", config_.survey_max_s);
           } else if (t >= config_.survey_min_s && latest_site_.found &&
-                     latest_site_.j_un_m >= config_.site_clearance_m && site_safe(latest_site_)) {
+                     latest_site_.j_un_m >= config_.site_clearance_m &&
+                     site_usable(latest_site_)) {
             go(MissionState::kSelect, "a good site after %.1f s: %.2f m clear of anything unsafe",
                t, latest_site_.j_un_m);
           }
         }
         break;
       case MissionState::kSelect:
-        if (!latest_site_.found || !site_safe(latest_site_)) {
-          go(MissionState::kHold, latest_site_.found ? "the best site is not safe on the map now"
-                                                     : "no safe patch on the map yet");
+        if (!latest_site_.found || !site_usable(latest_site_)) {
+          go(MissionState::kHold,
+             !latest_site_.found            ? "no safe patch on the map yet"
+             : !site_safe(latest_site_)     ? "the best site is not safe on the map now"
+                                            : "the best site is within taboo_m of an aborted one");
           break;
         }
         target_ = latest_site_;
@@ -376,7 +455,7 @@ Status MissionStage::process(engine::Context& ctx) {
           cmd_.yaw_rad = yaw_;
           cmd_.plan_id = ++plan_id_;
         }
-        if (latest_site_.found && site_safe(latest_site_))
+        if (latest_site_.found && site_usable(latest_site_))
           go(MissionState::kSelect, "a safe site appeared");
         else if (now_ns_ - state_since_ns_ > static_cast<TimeNs>(config_.select_wait_s * 1e9))
           go(MissionState::kGiveUp, "no safe site after %.1f s of holding", config_.select_wait_s);
@@ -449,10 +528,20 @@ Status MissionStage::process(engine::Context& ctx) {
       case MissionState::kAbort:
         if (entering) {
           ++aborts_;
+          taboo_[taboo_next_++ % taboo_.size()] = {target_.position_W, now_ns_};
           const Eigen::Vector3d up(
               position_.x(), position_.y(),
               std::max(position_.z(), target_.position_W.z() + config_.abort_height_m));
-          if (!plan_leg(up, 0.0, config_.max_speed_mps)) {
+          // Over the site (moving slowly sideways) climb at once, no braking leg first;
+          // an abort in the approach's cruise brakes as any leg does.
+          bool planned;
+          if (velocity_.head<2>().norm() <= 0.3) {
+            has_pending_ = false;
+            planned = solve_leg(up, 0.0, config_.max_speed_mps, config_.abort_accel_mps2);
+          } else {
+            planned = plan_leg(up, 0.0, config_.max_speed_mps);
+          }
+          if (!planned) {
             go(MissionState::kGiveUp, "no climb plan after the abort");
             break;
           }

@@ -4,6 +4,9 @@
 // judged on the true surface, and the replay must give one digest in every thread layout.
 #include <gtest/gtest.h>
 
+#include <array>
+#include <fstream>
+
 #include "alight/drivers/driver_stages.hpp"
 #include "alight/drivers/sim_flight.hpp"
 #include "alight/engine/runtime.hpp"
@@ -21,6 +24,8 @@ struct Flown {
   std::uint64_t allocs_in_process = 0;
   std::uint64_t failures = 0;
   std::string report;
+  int transitions = 0;
+  std::array<stages::MissionStage::Transition, 64> log{};
 };
 
 Flown fly(bool single_thread, const std::vector<std::string>& extra = {}) {
@@ -61,6 +66,8 @@ Flown fly(bool single_thread, const std::vector<std::string>& extra = {}) {
   out.state = mission->state();
   out.site = mission->target();
   out.report = mission->report_text() + flight->report_text();
+  out.transitions = mission->transitions();
+  for (int i = 0; i < out.transitions; ++i) out.log[i] = mission->transition(i);
   return out;
 }
 
@@ -96,6 +103,38 @@ TEST(Mission, GivesUpSafelyWhenNothingIsSafe) {
   EXPECT_FALSE(a.flight.touched_down) << a.report;
   EXPECT_FALSE(a.flight.crashed) << a.report;
   EXPECT_TRUE(a.flight.finished) << a.report;
+}
+
+TEST(Mission, AbortsAboveOneMetreWhenAPersonWalksOntoTheSite) {
+  // The shipped hall with an intruder: once the vehicle descends over its site below 2.5 m, a
+  // person appears 3 m away and walks onto the site at 1.2 m/s (about 2.5 s, a 1 m descent).
+  // The mission must see them coming and abort while still above 1 m, never touch them, and
+  // land elsewhere safely or give up.
+  const std::string src = ALIGHT_SOURCE_DIR;
+  const std::string path = ::testing::TempDir() + "/alight_intruder_hall.yaml";
+  {
+    std::ifstream in(src + "/graphs/scenarios/hall_high_density_low.yaml");
+    std::ofstream out(path);
+    out << in.rdbuf() << "intruder: {speed_mps: 1.2, start_offset_m: 3.0, trigger_height_m: 2.5}\n";
+  }
+  const Flown a = fly(false, {"driver.scenario=" + path});
+  ASSERT_TRUE(a.flight.intruder_sent) << a.report;
+  EXPECT_FALSE(a.flight.crashed) << a.report;
+  ASSERT_NE(a.report.find("-> abort"), std::string::npos) << a.report;
+  // The first abort comes after the intruder was sent, and above 1 m.
+  double first_abort_above_site = -1.0;
+  for (int i = 0; i < a.transitions; ++i)
+    if (a.log[i].to == stages::MissionState::kAbort) {
+      first_abort_above_site = a.log[i].at_W.z() - a.log[i].site_W.z();
+      break;
+    }
+  EXPECT_GT(first_abort_above_site, 1.0) << a.report;
+  if (a.state == stages::MissionState::kLanded) {
+    EXPECT_TRUE(a.flight.touchdown_safe) << a.report;
+  } else {
+    EXPECT_EQ(a.state, stages::MissionState::kGiveUp) << a.report;
+    EXPECT_FALSE(a.flight.touched_down) << a.report;
+  }
 }
 
 }  // namespace

@@ -30,14 +30,30 @@
 //            from the rig) when that is higher: nearer, the matcher cannot see the ground
 //            right. Below it the mission is committed (the site is out of the stereo's range).
 //            The ground reported under the vehicle in any airborne state is landed.
-//   guard    below guard_below_m above the site (where a standing person reaches the drone)
+//   guard    the hover over the site (cruise_height_m, 3 m) is out of a standing person's
+//            reach, and a down-looking 73° view from it covers 2.2 m around the site: whoever
+//            walks in during the descent is in view before the drone is within their reach
+//            (from 2 m it sees 1.5 m around, and a person walking at 1.2 m/s reaches it first);
+//            below guard_below_m above the site (where a standing person reaches the drone)
 //            the ring guard_m wide around the patch is watched too: guard_new_cells more
 //            unsafe cells there standing guard_tall_m above the site (tall enough to reach
 //            the drone; the map sharpening near the ground only adds low ones) than when the
 //            drone came below that height (someone walking
-//            in, who reaches the patch, and the drone, a second later) abort at once
-//   abort    climbs at max_speed_mps to abort_height_m above the site (above a standing
-//            person), then selects again
+//            in, who reaches the patch, and the drone, a second later) abort at once. So do
+//            guard_new_cells cells of the ring or the patch that were flat when the drone
+//            came below that height and whose fused height has risen guard_rise_m since,
+//            whatever their label, verdict or height: a person's legs, seen at the edge of
+//            a low view long before the head, raise the ground they step on (the grid
+//            replaces a cell's height when a sample leaves its gate), while the map
+//            sharpening moves flat ground by centimetres. The flat cells' heights are kept
+//            in a window of kGuardWindowSide cells a side around the patch, reserved at start
+//   abort    climbs to abort_height_m above the site (above a standing person), then selects
+//            again; over the site (under 0.3 m/s sideways) at once from the vehicle's state
+//            at max_speed_mps and abort_accel_mps2, with no braking leg first (the climb
+//            reverses a slow descent on the spot), elsewhere braking first as any leg does.
+//            For taboo_s after it, no site within taboo_m of the aborted one is chosen (what
+//            made the abort, a person walking in, may not be on the map yet); the last 8
+//            aborted sites are kept
 //   plans    one fixed-size min-snap segment per leg (kernels::plan_snap_segment), from the
 //            vehicle's estimated state; moving faster than 0.3 m/s, a leg first brakes to rest
 //            (a hold where it is, until it moves slower than 0.2 m/s): a single segment from a
@@ -54,6 +70,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "alight/engine/registry.hpp"
 #include "alight/engine/reporter.hpp"
@@ -82,7 +99,7 @@ const char* to_string(MissionState s);
 class MissionStage final : public engine::Stage, public engine::Reporter {
  public:
   struct Config {
-    double cruise_height_m = 2.0;
+    double cruise_height_m = 3.0;
     double check_high_m = 1.5;
     double check_low_m = 0.7;
     double recheck_s = 0.5;
@@ -101,7 +118,11 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
     double guard_below_m = 2.5;
     double guard_tall_m = 0.5;
     std::int64_t guard_new_cells = 5;
+    double guard_rise_m = 0.3;
     double abort_height_m = 3.0;
+    double abort_accel_mps2 = 3.0;
+    double taboo_m = 1.0;
+    double taboo_s = 5.0;
     double max_disparity_px = 64.0;  // the disparity stage's search range (num_disparities)
   };
   MissionStage() { update.set_needs_producer_thread(); }
@@ -137,7 +158,7 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   // a give-up) if the planner refuses.
   bool plan_leg(const Eigen::Vector3d& end, double end_vz, double max_speed);
   // One segment from the vehicle's state to `end` (plan_leg brakes first when moving).
-  bool solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed);
+  bool solve_leg(const Eigen::Vector3d& end, double end_vz, double max_speed, double max_accel);
   // A new plan from now: mode, the point it ends (or holds) at, the current yaw.
   void new_command(VehicleCommand::Mode mode, const Eigen::Vector3d& hold_W);
   double height_above_site() const { return position_.z() - target_.position_W.z(); }
@@ -173,6 +194,26 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   int guard_unsafe(const kernels::GridMap* map, const kernels::LandingSite& s) const;
   int guard_baseline_ = 0;  // guard_unsafe when the drone came below guard_below_m
   bool guard_armed_ = false;
+  // The watched window (the patch and its ring, clipped to kGuardWindowSide a side) and the
+  // fused height of each of its cells that was flat when the guard armed (NaN otherwise).
+  static constexpr int kGuardWindowSide = 256;
+  struct GuardWindow {
+    std::int32_t min_x = 0, min_y = 0, side_x = 0, side_y = 0;
+  };
+  GuardWindow guard_window(const kernels::GridMap& map, const kernels::LandingSite& s) const;
+  void arm_guard_heights(const kernels::GridMap* map, const kernels::LandingSite& s);
+  // Cells of the window, flat at arming, whose fused height has risen guard_rise_m since.
+  int guard_risen(const kernels::GridMap* map, const kernels::LandingSite& s) const;
+  std::vector<float> guard_ref_m_;  // kGuardWindowSide² heights, reserved at start
+  GuardWindow guard_ref_window_;
+  // The last aborted sites, and when (t_ns < 0: none).
+  struct Taboo {
+    Eigen::Vector3d site_W = Eigen::Vector3d::Zero();
+    TimeNs t_ns = -1;
+  };
+  std::array<Taboo, 8> taboo_{};
+  std::uint32_t taboo_next_ = 0;
+  bool near_taboo(const Eigen::Vector3d& p) const;
   double checkpoint_height(int k) const { return k == 0 ? config_.check_high_m : low_check_m_; }
 
   int checkpoint_ = 0;          // the checkpoint the descent goes to: 0 high, 1 low, 2 ground
