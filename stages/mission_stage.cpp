@@ -195,8 +195,7 @@ bool MissionStage::near_taboo(const Eigen::Vector3d& p) const {
 
 MissionStage::GuardWindow MissionStage::guard_window(const kernels::GridMap& map,
                                                      const kernels::LandingSite& site) const {
-  const auto r =
-      static_cast<std::int32_t>(std::lround(config_.guard_m / map.config().cell_size_m));
+  const auto r = static_cast<std::int32_t>(std::lround(config_.guard_m / map.config().cell_size_m));
   GuardWindow w;
   const std::int32_t cx = site.patch.min_x + (site.patch.max_x - site.patch.min_x) / 2;
   const std::int32_t cy = site.patch.min_y + (site.patch.max_y - site.patch.min_y) / 2;
@@ -223,8 +222,7 @@ void MissionStage::arm_guard_heights(const kernels::GridMap* map,
     }
 }
 
-int MissionStage::guard_risen(const kernels::GridMap* map,
-                              const kernels::LandingSite& site) const {
+int MissionStage::guard_risen(const kernels::GridMap* map, const kernels::LandingSite& site) const {
   if (!map || !site.found || site.patch.empty()) return 0;
   const GuardWindow& w = guard_ref_window_;
   int n = 0;
@@ -417,8 +415,7 @@ Status MissionStage::process(engine::Context& ctx) {
           } else if (t >= config_.survey_max_s) {
             go(MissionState::kSelect, "survey time up (%.0f s)", config_.survey_max_s);
           } else if (t >= config_.survey_min_s && latest_site_.found &&
-                     latest_site_.j_un_m >= config_.site_clearance_m &&
-                     site_usable(latest_site_)) {
+                     latest_site_.j_un_m >= config_.site_clearance_m && site_usable(latest_site_)) {
             go(MissionState::kSelect, "a good site after %.1f s: %.2f m clear of anything unsafe",
                t, latest_site_.j_un_m);
           }
@@ -426,10 +423,10 @@ Status MissionStage::process(engine::Context& ctx) {
         break;
       case MissionState::kSelect:
         if (!latest_site_.found || !site_usable(latest_site_)) {
-          go(MissionState::kHold,
-             !latest_site_.found            ? "no safe patch on the map yet"
-             : !site_safe(latest_site_)     ? "the best site is not safe on the map now"
-                                            : "the best site is within taboo_m of an aborted one");
+          go(MissionState::kHold, !latest_site_.found ? "no safe patch on the map yet"
+                                  : !site_safe(latest_site_)
+                                      ? "the best site is not safe on the map now"
+                                      : "the best site is within taboo_m of an aborted one");
           break;
         }
         target_ = latest_site_;

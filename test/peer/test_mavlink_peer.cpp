@@ -28,8 +28,8 @@
 #include "alight/drivers/mavlink_stages.hpp"
 #include "alight/engine/graph.hpp"
 #include "alight/engine/runtime.hpp"
-#include "alight/stages/builtin.hpp"
 #include "alight/messages.hpp"
+#include "alight/stages/builtin.hpp"
 
 namespace alight::drivers {
 namespace {
