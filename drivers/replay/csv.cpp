@@ -64,8 +64,12 @@ std::string parse_image_row(const CsvLine& l, TimeNs* stamp, std::string* file) 
   long long t = 0;
   if (!parse_int64(l.fields[0], &t) || t < 0)
     return "bad timestamp '" + l.fields[0] + "' (integer nanoseconds)";
-  if (l.fields[1].empty() || l.fields[1].find('/') != std::string::npos)
-    return "bad filename '" + l.fields[1] + "'";
+  // A file name in the stream's data/ folder: not a path, not the folder itself or its parent,
+  // and no NUL byte (the file system would read the name up to it).
+  const std::string& f = l.fields[1];
+  if (f.find('\0') != std::string::npos) return "bad filename: it holds a NUL byte";
+  if (f.empty() || f == "." || f == ".." || f.find('/') != std::string::npos)
+    return "bad filename '" + f + "'";
   *stamp = t;
   *file = l.fields[1];
   return {};

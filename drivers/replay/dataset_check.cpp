@@ -49,6 +49,7 @@ DatasetReport check_dataset(const std::string& dir_in, const DatasetCheckOptions
 
   std::vector<TimeNs> stamps[5];
   std::vector<int> lines_of[5];
+  bool have_csv[5] = {};
   for (int s = 0; s < (euroc ? 2 : 5); ++s) {
     const std::string csv = dir + "/" + kDatasetStreams[s] + "/data.csv";
     std::vector<CsvLine> lines;
@@ -57,6 +58,7 @@ DatasetReport check_dataset(const std::string& dir_in, const DatasetCheckOptions
       if (s < 2) err(csv, "missing (required stream)");
       continue;
     }
+    have_csv[s] = true;
     if (truncated)
       err(csv + ":" + std::to_string(lines.empty() ? 1 : lines.back().line),
           "last row has no line end (truncated file?)");
@@ -90,10 +92,14 @@ DatasetReport check_dataset(const std::string& dir_in, const DatasetCheckOptions
         err(where, "corrupt or truncated image " + path);
         continue;
       }
-      const int want_type = s == 2 ? CV_8UC3 : (s == 3 ? -1 : CV_8UC1);
-      const bool depth_ok = s != 3 || img.type() == CV_16UC1 || img.type() == CV_32FC1;
-      if ((want_type >= 0 && img.type() != want_type) || !depth_ok)
-        err(where, "image " + file + " has the wrong pixel type");
+      // Depth is read as its name says: a .tif/.tiff is float metres, anything else 16-bit mm.
+      const bool tiff = file.ends_with(".tiff") || file.ends_with(".tif");
+      const int want_type = s == 2 ? CV_8UC3 : (s == 3 ? (tiff ? CV_32FC1 : CV_16UC1) : CV_8UC1);
+      if (img.type() != want_type)
+        err(where, "image " + file + " has the wrong pixel type" +
+                       (s == 3 ? std::string(tiff ? " (a .tiff depth is 32-bit float metres)"
+                                                  : " (a depth image not named .tiff is 16-bit mm)")
+                               : std::string()));
       if (have_calib && (img.cols != cam.width || img.rows != cam.height))
         err(where, "image " + file + " is " + std::to_string(img.cols) + "x" +
                        std::to_string(img.rows) + ", " + calib_name + " says " +
@@ -101,11 +107,14 @@ DatasetReport check_dataset(const std::string& dir_in, const DatasetCheckOptions
     }
   }
   rep.frames = stamps[0].size();
-  // The right image must exist for every left one (EuRoC: the replay skips those frames).
+  // The right image must exist for every left one (EuRoC: the replay skips those frames). A
+  // cam1/data.csv without rows leaves every frame without one.
+  std::vector<bool> replayed(stamps[0].size(), true);
   {
     const std::set<TimeNs> right(stamps[1].begin(), stamps[1].end());
     for (std::size_t k = 0; k < stamps[0].size(); ++k)
-      if (!stamps[1].empty() && !right.count(stamps[0][k])) {
+      if (have_csv[1] && !right.count(stamps[0][k])) {
+        replayed[k] = false;
         ++rep.frames_without_right;
         if (!euroc)
           err(dir + "/cam0/data.csv:" + std::to_string(lines_of[0][k]),
@@ -168,6 +177,7 @@ DatasetReport check_dataset(const std::string& dir_in, const DatasetCheckOptions
     if (!pt.empty())
       for (std::size_t k = 0; k < stamps[0].size(); ++k)
         if (stamps[0][k] < pt.front() || stamps[0][k] > pt.back()) {
+          replayed[k] = false;
           ++rep.frames_outside_poses;
           if (!euroc)
             err(dir + "/cam0/data.csv:" + std::to_string(lines_of[0][k]),
@@ -187,7 +197,14 @@ DatasetReport check_dataset(const std::string& dir_in, const DatasetCheckOptions
   } else {
     rep.warnings.push_back(dir + "/ground_truth: none (fine for recorded sets)");
   }
-  if (rep.frames == 0) err(dir + "/cam0/data.csv", "no frames");
+  if (rep.frames == 0) {
+    err(dir + "/cam0/data.csv", "no frames");
+  } else if (std::find(replayed.begin(), replayed.end(), true) == replayed.end()) {
+    // The replay would have nothing to play (replay_source refuses such a dataset).
+    err(dir + "/cam0/data.csv",
+        "no frame to replay: each of its " + std::to_string(rep.frames) +
+            " rows has no cam1 image of the same timestamp or lies outside the poses' time range");
+  }
   return rep;
 }
 

@@ -193,8 +193,10 @@ bool DatasetReader::pose_at(TimeNs t, Pose* out) const {
 Status DatasetReader::load_image(int s, int row_index, int flags, cv::Mat& out) {
   const Row& row = rows_[s][row_index];
   const std::string path = dir_ + "/" + kDatasetStreams[s] + "/data/" + row.file;
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in)
+  // A folder opens as a stream too, and its end lies at LLONG_MAX: only a regular file is read.
+  std::ifstream in;
+  if (replay::file_exists(path)) in.open(path, std::ios::binary | std::ios::ate);
+  if (!in.is_open() || !in)
     return Status::make(StatusCode::kDataLoss, "%s/%s/data.csv:%d: image %s missing", dir_.c_str(),
                         kDatasetStreams[s], row.line, row.file.c_str());
   const std::streamsize size = in.tellg();
