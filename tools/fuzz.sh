@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Builds the parser fuzzers with clang + libFuzzer (ASan + UBSan) and runs each briefly.
+# Builds the parser fuzzers with clang + libFuzzer (ASan + UBSan) and runs each briefly
+# (PCD, MAVLink, graph, scenario, calibration and dataset CSV files).
 #   tools/fuzz.sh            ~30 s per fuzzer
 #   FUZZ_SECONDS=300 tools/fuzz.sh
 # Exits non-zero if a fuzzer finds a crash (the reproducer is left in $OUT_DIR), zero otherwise.
@@ -120,4 +121,23 @@ echo "== run calibration_fuzzer for ${SECONDS_PER_FUZZER}s"
   exit 1
 }
 grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/calibration_fuzzer.log" || true
+echo "== build dataset_csv_fuzzer"
+"$CXX" "${flags[@]}" -I/usr/include/opencv4 fuzz/fuzz_dataset_csv.cpp drivers/replay/csv.cpp \
+  drivers/replay/dataset_check.cpp drivers/replay/dataset_reader.cpp drivers/replay/calibration.cpp \
+  drivers/replay/calibration_formats.cpp drivers/sim/ground_truth.cpp -lyaml-cpp \
+  $(pkg-config --libs opencv4) -o "$OUT_DIR/dataset_csv_fuzzer"
+
+# Seed corpus: small valid and near-valid CSV sets of both layouts (fuzz/corpus/dataset_csv/).
+corpus="$OUT_DIR/dataset_csv_corpus"
+mkdir -p "$corpus"
+cp fuzz/corpus/dataset_csv/* "$corpus/"
+echo "== run dataset_csv_fuzzer for ${SECONDS_PER_FUZZER}s"
+"$OUT_DIR/dataset_csv_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 \
+  -max_len=4096 -timeout=10 -artifact_prefix="$OUT_DIR/" -print_final_stats=1 \
+  "$corpus" 2>"$OUT_DIR/dataset_csv_fuzzer.log" || {
+  echo "fuzz.sh: dataset_csv_fuzzer found a problem; see $OUT_DIR/dataset_csv_fuzzer.log and $OUT_DIR/crash-*" >&2
+  tail -40 "$OUT_DIR/dataset_csv_fuzzer.log" >&2
+  exit 1
+}
+grep -E "stat::number_of_executed_units|stat::average_exec_per_sec|stat::new_units_added" "$OUT_DIR/dataset_csv_fuzzer.log" || true
 echo "fuzz.sh: no crash"
