@@ -1,6 +1,6 @@
 # A whole landing mission, closed loop: the simulated quadrotor takes off, flies the
 # scenario's survey path, and the mission stage picks the site, flies the min-snap approach,
-# descends while re-assessing at 1.5 m and 0.7 m, and touches down (or aborts and re-plans,
+# descends while re-assessing at 2 m and 0.7 m, and touches down (or aborts and re-plans,
 # or gives up and holds). The mission's commands reach the vehicle over a delayed edge.
 #   alight mission graphs/scenarios/hall_high_density_low.yaml     (or: alight run this file)
 # Threads as in graphs/landing.yaml; the mission reads the grid's map in place, so it shares

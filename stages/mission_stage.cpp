@@ -75,6 +75,10 @@ void MissionStage::declare(ParamTable<Config>& t) {
         0.2, 50);
   t.add("check_low_m", &Config::check_low_m, "m", "last re-assessment height above the site", 0.2,
         50);
+  t.add("check_high_hold_s", &Config::check_high_hold_s, "s",
+        "hold at the first checkpoint, the last height out of a person's reach, while the guard "
+        "watches the ring",
+        0, 60);
   t.add("recheck_s", &Config::recheck_s, "s", "hold at each checkpoint while the map sharpens", 0,
         30);
   t.add("max_speed_mps", &Config::max_speed_mps, "m/s", "approach speed limit", 0.1, 20);
@@ -201,8 +205,9 @@ MissionStage::GuardWindow MissionStage::guard_window(const kernels::GridMap& map
   const std::int32_t cy = site.patch.min_y + (site.patch.max_y - site.patch.min_y) / 2;
   w.side_x = std::min(site.patch.max_x - site.patch.min_x + 1 + 2 * r, kGuardWindowSide);
   w.side_y = std::min(site.patch.max_y - site.patch.min_y + 1 + 2 * r, kGuardWindowSide);
-  w.min_x = cx - w.side_x / 2;
-  w.min_y = cy - w.side_y / 2;
+  // The ring around the patch; a window clipped to kGuardWindowSide stays centred on it.
+  w.min_x = w.side_x == kGuardWindowSide ? cx - w.side_x / 2 : site.patch.min_x - r;
+  w.min_y = w.side_y == kGuardWindowSide ? cy - w.side_y / 2 : site.patch.min_y - r;
   return w;
 }
 
@@ -476,7 +481,7 @@ Status MissionStage::process(engine::Context& ctx) {
         if (leg_done()) {
           at_checkpoint_ = true;
           go(MissionState::kRecheck, "at %.2f m above the site: re-assessing for %.1f s",
-             height_above_site(), config_.recheck_s);
+             height_above_site(), checkpoint_hold_s());
         }
         break;
       case MissionState::kRecheck: {
@@ -487,7 +492,7 @@ Status MissionStage::process(engine::Context& ctx) {
           cmd_.plan_id = ++plan_id_;
         }
         const double held_s = (now_ns_ - state_since_ns_) / 1e9;
-        if (held_s < config_.recheck_s) break;
+        if (held_s < checkpoint_hold_s()) break;
         if (patch.uncertain > 0) {
           if (held_s > config_.recheck_max_s)
             go(MissionState::kAbort, "%d cells of the site still uncertain after %.1f s at %.2f m",

@@ -25,7 +25,10 @@
 //            aborts at once. Uncertain is not unsafe, and not safe either: the descent stops
 //            and holds (recheck) until the patch is all safe again, and aborts if it is not
 //            within recheck_max_s. At each checkpoint (check_high_m, then the low one) it
-//            holds at least recheck_s while the map sharpens. The low checkpoint is
+//            holds at least recheck_s while the map sharpens; at the first, check_high_m (2 m,
+//            the last height out of a standing person's reach), check_high_hold_s (2 s) while
+//            the guard watches the ring: someone walking in then is seen, and the drone
+//            climbs away, before it comes down within their reach. The low checkpoint is
 //            check_low_m, or 1.5 times the stereo's nearest range (f·B / max_disparity_px,
 //            from the rig) when that is higher: nearer, the matcher cannot see the ground
 //            right. Below it the mission is committed (the site is out of the stereo's range).
@@ -67,6 +70,7 @@
 //            later ones are counted)
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <string>
@@ -100,7 +104,8 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
  public:
   struct Config {
     double cruise_height_m = 3.0;
-    double check_high_m = 1.5;
+    double check_high_m = 2.0;
+    double check_high_hold_s = 2.0;
     double check_low_m = 0.7;
     double recheck_s = 0.5;
     double max_speed_mps = 1.5;
@@ -215,6 +220,12 @@ class MissionStage final : public engine::Stage, public engine::Reporter {
   std::uint32_t taboo_next_ = 0;
   bool near_taboo(const Eigen::Vector3d& p) const;
   double checkpoint_height(int k) const { return k == 0 ? config_.check_high_m : low_check_m_; }
+  // How long the current recheck holds: check_high_hold_s at the first checkpoint.
+  double checkpoint_hold_s() const {
+    return at_checkpoint_ && checkpoint_ == 0
+               ? std::max(config_.recheck_s, config_.check_high_hold_s)
+               : config_.recheck_s;
+  }
 
   int checkpoint_ = 0;          // the checkpoint the descent goes to: 0 high, 1 low, 2 ground
   bool at_checkpoint_ = false;  // the current recheck holds at checkpoint_ (not mid-leg)
