@@ -55,6 +55,14 @@ Status StereoDisparity::configure(const Config& config, const RigCalibration& ri
   if (!(rig.baseline_m > 0))
     return Status::make(StatusCode::kInvalidArgument,
                         "stereo_disparity: rig.baseline_m=%g must be > 0", rig.baseline_m);
+  // SGBM searches num_disparities columns to the left of each block: narrower images have no
+  // pixel it can match (OpenCV throws on them from inside compute()).
+  if (rig.left.width <= config.num_disparities + config.block_size ||
+      rig.left.height < config.block_size)
+    return Status::make(StatusCode::kInvalidArgument,
+                        "stereo_disparity: the images are %dx%d, too small for num_disparities=%d "
+                        "and block_size=%d (the width must exceed their sum)",
+                        rig.left.width, rig.left.height, config.num_disparities, config.block_size);
   config_ = config;
   width_ = rig.left.width;
   height_ = rig.left.height;

@@ -122,10 +122,16 @@ TEST(StereoDisparity, RejectsBadConfiguration) {
   c.p1 = 100;
   c.p2 = 50;
   EXPECT_FALSE(disparity.configure(c, rectified_rig(64, 48)).is_ok());
-  RigCalibration rig = rectified_rig(64, 48);
+  RigCalibration rig = rectified_rig(96, 48);
   rig.baseline_m = 0;
   EXPECT_FALSE(disparity.configure({}, rig).is_ok());
-  ASSERT_TRUE(disparity.configure({}, rectified_rig(64, 48)).is_ok());
+  // Images no wider than the search range and the block: OpenCV's 3-way SGBM terminates the
+  // process on them (it throws from a destructor), so configure refuses them.
+  const Status narrow = disparity.configure({}, rectified_rig(64, 48));
+  EXPECT_EQ(narrow.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(std::string(narrow.message()).find("num_disparities=64"), std::string::npos)
+      << narrow.message();
+  ASSERT_TRUE(disparity.configure({}, rectified_rig(96, 48)).is_ok());
   cv::Mat d;
   EXPECT_EQ(disparity.compute(cv::Mat(48, 32, CV_8UC1), cv::Mat(48, 32, CV_8UC1), d).code(),
             StatusCode::kInvalidArgument);
