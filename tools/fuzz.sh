@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds the parser fuzzers with clang + libFuzzer (ASan + UBSan) and runs each briefly
 # (PCD, MAVLink, graph, scenario, calibration and dataset CSV files).
-#   tools/fuzz.sh            ~30 s per fuzzer
+#   tools/fuzz.sh            30 s per fuzzer (tools/dev test: 20 s)
 #   FUZZ_SECONDS=300 tools/fuzz.sh
 # Exits non-zero if a fuzzer finds a crash (the reproducer is left in $OUT_DIR), zero otherwise.
 # Needs clang and libclang-rt-14-dev (tools/setup.sh --fuzz).
