@@ -16,6 +16,23 @@ mkdir -p "$OUT_DIR"
 flags=(-std=c++20 -fsized-deallocation -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
   -Iinclude -I/usr/include/eigen3)
 
+# run_fuzzer NAME LIBFUZZER_ARGS...: runs $OUT_DIR/NAME for SECONDS_PER_FUZZER on $corpus (a
+# copy of the seeds: libFuzzer adds what it finds there); on a crash it shows the log's tail
+# and the script exits 1.
+run_fuzzer() {
+  local name=$1
+  shift
+  echo "== run $name for ${SECONDS_PER_FUZZER}s"
+  "$OUT_DIR/$name" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 "$@" \
+    -artifact_prefix="$OUT_DIR/" -print_final_stats=1 "$corpus" 2>"$OUT_DIR/$name.log" || {
+    echo "fuzz.sh: $name found a problem; see $OUT_DIR/$name.log and $OUT_DIR/crash-*" >&2
+    tail -40 "$OUT_DIR/$name.log" >&2
+    exit 1
+  }
+  grep -E "stat::number_of_executed_units|stat::average_exec_per_sec|stat::new_units_added" \
+    "$OUT_DIR/$name.log" || true
+}
+
 echo "== build pcd_fuzzer"
 "$CXX" "${flags[@]}" fuzz/pcd_fuzzer.cpp stages/kernels/io/pcd.cpp -llzf -o "$OUT_DIR/pcd_fuzzer"
 
@@ -35,15 +52,7 @@ for f in bun0.pcd sac_plane_test.pcd; do
   [ -f "$data_dir/$f" ] && cp "$data_dir/$f" "$corpus/" || true
 done
 
-echo "== run pcd_fuzzer for ${SECONDS_PER_FUZZER}s"
-"$OUT_DIR/pcd_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 -max_len=65536 \
-  -dict=fuzz/pcd.dict -artifact_prefix="$OUT_DIR/" -print_final_stats=1 "$corpus" \
-  2>"$OUT_DIR/pcd_fuzzer.log" || {
-  echo "fuzz.sh: pcd_fuzzer found a problem; see $OUT_DIR/pcd_fuzzer.log and $OUT_DIR/crash-*" >&2
-  tail -40 "$OUT_DIR/pcd_fuzzer.log" >&2
-  exit 1
-}
-grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/pcd_fuzzer.log" || true
+run_fuzzer pcd_fuzzer -max_len=65536 -dict=fuzz/pcd.dict
 
 echo "== build mavlink_fuzzer"
 "$CXX" "${flags[@]}" fuzz/fuzz_mavlink.cpp drivers/mavlink/codec.cpp -o "$OUT_DIR/mavlink_fuzzer"
@@ -57,15 +66,7 @@ hex2bin 00fd09000007010100000078563412020c5104032144 >"$corpus/heartbeat.bin"
 hex2bin 03fd0200000301014d00009001a78efd0a00000901bffd000006616c69676874206f6b330c >"$corpus/ack_text.bin"
 hex2bin 00fd3c0000c82abf950000cb04fb711f0100000000803e000000bf000060400000003e0000803d01010000c03f000010c0000060400000803f00000000000000000000000003010bc2 >"$corpus/landing_target.bin"
 
-echo "== run mavlink_fuzzer for ${SECONDS_PER_FUZZER}s"
-"$OUT_DIR/mavlink_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 -max_len=4096 \
-  -artifact_prefix="$OUT_DIR/" -print_final_stats=1 "$corpus" \
-  2>"$OUT_DIR/mavlink_fuzzer.log" || {
-  echo "fuzz.sh: mavlink_fuzzer found a problem; see $OUT_DIR/mavlink_fuzzer.log and $OUT_DIR/crash-*" >&2
-  tail -40 "$OUT_DIR/mavlink_fuzzer.log" >&2
-  exit 1
-}
-grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/mavlink_fuzzer.log" || true
+run_fuzzer mavlink_fuzzer -max_len=4096
 echo "== build graph_fuzzer"
 "$CXX" "${flags[@]}" fuzz/fuzz_graph_yaml.cpp engine/graph.cpp -lyaml-cpp -o "$OUT_DIR/graph_fuzzer"
 
@@ -74,15 +75,7 @@ corpus="$OUT_DIR/graph_corpus"
 mkdir -p "$corpus"
 cp graphs/*.yaml fuzz/corpus/graph/* "$corpus/"
 
-echo "== run graph_fuzzer for ${SECONDS_PER_FUZZER}s"
-"$OUT_DIR/graph_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 -max_len=8192 \
-  -artifact_prefix="$OUT_DIR/" -print_final_stats=1 "$corpus" \
-  2>"$OUT_DIR/graph_fuzzer.log" || {
-  echo "fuzz.sh: graph_fuzzer found a problem; see $OUT_DIR/graph_fuzzer.log and $OUT_DIR/crash-*" >&2
-  tail -40 "$OUT_DIR/graph_fuzzer.log" >&2
-  exit 1
-}
-grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/graph_fuzzer.log" || true
+run_fuzzer graph_fuzzer -max_len=8192
 echo "== build scenario_fuzzer"
 # parse_scenario reaches the world generators, so the whole simulator is linked.
 "$CXX" "${flags[@]}" -I/usr/include/opencv4 fuzz/fuzz_scenario_yaml.cpp drivers/sim/*.cpp \
@@ -92,15 +85,7 @@ corpus="$OUT_DIR/scenario_corpus"
 mkdir -p "$corpus"
 cp graphs/scenarios/*.yaml "$corpus/"
 
-echo "== run scenario_fuzzer for ${SECONDS_PER_FUZZER}s"
-"$OUT_DIR/scenario_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 -max_len=8192 \
-  -timeout=10 -artifact_prefix="$OUT_DIR/" -print_final_stats=1 "$corpus" \
-  2>"$OUT_DIR/scenario_fuzzer.log" || {
-  echo "fuzz.sh: scenario_fuzzer found a problem; see $OUT_DIR/scenario_fuzzer.log and $OUT_DIR/crash-*" >&2
-  tail -40 "$OUT_DIR/scenario_fuzzer.log" >&2
-  exit 1
-}
-grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/scenario_fuzzer.log" || true
+run_fuzzer scenario_fuzzer -max_len=8192 -timeout=10
 
 echo "== build calibration_fuzzer"
 "$CXX" "${flags[@]}" -I/usr/include/opencv4 fuzz/fuzz_calibration.cpp \
@@ -112,15 +97,7 @@ echo "== build calibration_fuzzer"
 corpus="$OUT_DIR/calibration_corpus"
 mkdir -p "$corpus"
 cp fuzz/corpus/calibration/* "$corpus/"
-echo "== run calibration_fuzzer for ${SECONDS_PER_FUZZER}s"
-"$OUT_DIR/calibration_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 \
-  -max_len=8192 -timeout=10 -artifact_prefix="$OUT_DIR/" -print_final_stats=1 \
-  "$corpus" 2>"$OUT_DIR/calibration_fuzzer.log" || {
-  echo "fuzz.sh: calibration_fuzzer found a problem; see $OUT_DIR/calibration_fuzzer.log and $OUT_DIR/crash-*" >&2
-  tail -40 "$OUT_DIR/calibration_fuzzer.log" >&2
-  exit 1
-}
-grep -E "stat::number_of_executed_runs|stat::new_units_added" "$OUT_DIR/calibration_fuzzer.log" || true
+run_fuzzer calibration_fuzzer -max_len=8192 -timeout=10
 echo "== build dataset_csv_fuzzer"
 "$CXX" "${flags[@]}" -I/usr/include/opencv4 fuzz/fuzz_dataset_csv.cpp drivers/replay/csv.cpp \
   drivers/replay/dataset_check.cpp drivers/replay/dataset_reader.cpp drivers/replay/calibration.cpp \
@@ -131,13 +108,5 @@ echo "== build dataset_csv_fuzzer"
 corpus="$OUT_DIR/dataset_csv_corpus"
 mkdir -p "$corpus"
 cp fuzz/corpus/dataset_csv/* "$corpus/"
-echo "== run dataset_csv_fuzzer for ${SECONDS_PER_FUZZER}s"
-"$OUT_DIR/dataset_csv_fuzzer" -max_total_time="$SECONDS_PER_FUZZER" -rss_limit_mb=2048 \
-  -max_len=4096 -timeout=10 -artifact_prefix="$OUT_DIR/" -print_final_stats=1 \
-  "$corpus" 2>"$OUT_DIR/dataset_csv_fuzzer.log" || {
-  echo "fuzz.sh: dataset_csv_fuzzer found a problem; see $OUT_DIR/dataset_csv_fuzzer.log and $OUT_DIR/crash-*" >&2
-  tail -40 "$OUT_DIR/dataset_csv_fuzzer.log" >&2
-  exit 1
-}
-grep -E "stat::number_of_executed_units|stat::average_exec_per_sec|stat::new_units_added" "$OUT_DIR/dataset_csv_fuzzer.log" || true
+run_fuzzer dataset_csv_fuzzer -max_len=4096 -timeout=10
 echo "fuzz.sh: no crash"

@@ -6,11 +6,17 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdint>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "alight/drivers/mavlink_link.hpp"
 #include "alight/engine/clock.hpp"
+#include "alight/engine/params.hpp"
+#include "alight/engine/stage.hpp"
+#include "alight/flight.hpp"
+#include "alight/messages.hpp"
 
 namespace alight::drivers::mavlink::testing {
 
@@ -52,5 +58,63 @@ inline Link::Config autopilot_config(int port) {
   c.quiet = true;
   return c;
 }
+
+// --- test stages for graphs around the MAVLink stages -------------------------------------
+
+// `count` frames without images, stamped with the engine's clock (as a live camera's); with
+// kStampHeader the message header carries the same stamp.
+template <bool kStampHeader>
+class EngineClockCamera final : public engine::Stage {
+ public:
+  struct Config {
+    std::int64_t count = 40;
+  };
+  static void declare(engine::ParamTable<Config>& t) {
+    t.add("count", &Config::count, "", "frames");
+  }
+  Status configure(const Config& c) {
+    config_ = c;
+    return Status::ok();
+  }
+  Status process(engine::Context& ctx) override {
+    if (next_ >= config_.count) return Status(StatusCode::kEndOfStream, "");
+    auto f = frame.acquire();
+    if (!f) return Status(StatusCode::kResourceExhausted, "pool");
+    f->seq = static_cast<std::uint64_t>(next_++);
+    f->stamp_ns = ctx.now_ns();
+    if (kStampHeader) ctx.set_stamp_ns(f->stamp_ns);
+    frame.publish(std::move(f));
+    return Status::ok();
+  }
+  engine::Output<alight::Frame> frame{this, "frame"};
+
+ private:
+  Config config_;
+  std::int64_t next_ = 0;
+};
+
+// Keeps every posed frame with the status beside it, and when it arrived.
+class PoseSink final : public engine::Stage {
+ public:
+  struct Seen {
+    TimeNs stamp_ns = 0, at_mono_ns = 0;
+    Transform T_W_B;
+    alight::VehicleStatus status;
+  };
+  struct Config {};
+  static void declare(engine::ParamTable<Config>&) {}
+  Status configure(const Config&) {
+    seen.reserve(2000);
+    return Status::ok();
+  }
+  Status process(engine::Context&) override {
+    seen.push_back(
+        {frame.get().stamp_ns, engine::monotonic_now_ns(), frame.get().pose.T_W_B, status.get()});
+    return Status::ok();
+  }
+  engine::Input<alight::Frame> frame{this, "frame"};
+  engine::Input<alight::VehicleStatus> status{this, "status"};
+  std::vector<Seen> seen;
+};
 
 }  // namespace alight::drivers::mavlink::testing

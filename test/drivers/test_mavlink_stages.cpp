@@ -192,57 +192,9 @@ class FakeAutopilot final : public mav::LinkClient {
 
 // --- test stages ----------------------------------------------------------------------
 
-// Frames without images, stamped with the engine's clock (as a live camera's).
-class TestCamera final : public engine::Stage {
- public:
-  struct Config {
-    std::int64_t count = 40;
-  };
-  static void declare(ParamTable<Config>& t) { t.add("count", &Config::count, "", "frames"); }
-  Status configure(const Config& c) {
-    config_ = c;
-    return Status::ok();
-  }
-  Status process(engine::Context& ctx) override {
-    if (next_ >= config_.count) return Status(StatusCode::kEndOfStream, "");
-    auto f = frame.acquire();
-    if (!f) return Status(StatusCode::kResourceExhausted, "pool");
-    f->seq = static_cast<std::uint64_t>(next_++);
-    f->stamp_ns = ctx.now_ns();
-    ctx.set_stamp_ns(f->stamp_ns);
-    frame.publish(std::move(f));
-    return Status::ok();
-  }
-  engine::Output<Frame> frame{this, "frame"};
-
- private:
-  Config config_;
-  std::int64_t next_ = 0;
-};
-
-struct Seen {
-  TimeNs stamp_ns = 0, at_mono_ns = 0;
-  Transform T_W_B;
-  VehicleStatus status;
-};
-
-class PoseSink final : public engine::Stage {
- public:
-  struct Config {};
-  static void declare(ParamTable<Config>&) {}
-  Status configure(const Config&) {
-    seen.reserve(1000);
-    return Status::ok();
-  }
-  Status process(engine::Context&) override {
-    seen.push_back(
-        {frame.get().stamp_ns, engine::monotonic_now_ns(), frame.get().pose.T_W_B, status.get()});
-    return Status::ok();
-  }
-  engine::Input<Frame> frame{this, "frame"};
-  engine::Input<VehicleStatus> status{this, "status"};
-  std::vector<Seen> seen;
-};
+using TestCamera = mav::testing::EngineClockCamera<true>;
+using mav::testing::PoseSink;
+using Seen = PoseSink::Seen;
 
 // The mission's commands, scripted by frame (see LandingScript below).
 class TestMission final : public engine::Stage {

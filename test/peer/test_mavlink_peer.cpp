@@ -467,54 +467,8 @@ TEST(MavlinkPeer, EveryMessageOfTheCodecBothWaysAgainstNodeMavlink) {
 
 // --- the link and the stages against the peer --------------------------------------------
 
-// Frames without images on the engine's clock, as a live camera's.
-class PeerCamera final : public engine::Stage {
- public:
-  struct Config {
-    std::int64_t count = 40;
-  };
-  static void declare(ParamTable<Config>& t) { t.add("count", &Config::count, "", "frames"); }
-  Status configure(const Config& c) {
-    config_ = c;
-    return Status::ok();
-  }
-  Status process(engine::Context& ctx) override {
-    if (next_ >= config_.count) return Status(StatusCode::kEndOfStream, "");
-    auto f = frame.acquire();
-    if (!f) return Status(StatusCode::kResourceExhausted, "pool");
-    f->seq = static_cast<std::uint64_t>(next_++);
-    f->stamp_ns = ctx.now_ns();
-    frame.publish(std::move(f));
-    return Status::ok();
-  }
-  engine::Output<Frame> frame{this, "frame"};
-
- private:
-  Config config_;
-  std::int64_t next_ = 0;
-};
-
-class PeerSink final : public engine::Stage {
- public:
-  struct Config {};
-  static void declare(ParamTable<Config>&) {}
-  Status configure(const Config&) {
-    seen.reserve(2000);
-    return Status::ok();
-  }
-  Status process(engine::Context&) override {
-    seen.push_back({frame.get().stamp_ns, frame.get().pose.T_W_B, status.get()});
-    return Status::ok();
-  }
-  struct Seen {
-    TimeNs stamp_ns;
-    Transform T_W_B;
-    VehicleStatus status;
-  };
-  engine::Input<Frame> frame{this, "frame"};
-  engine::Input<VehicleStatus> status{this, "status"};
-  std::vector<Seen> seen;
-};
+using PeerCamera = mav::testing::EngineClockCamera<false>;
+using PeerSink = mav::testing::PoseSink;
 
 // A site from frame 5 on, held.
 class PeerMission final : public engine::Stage {
